@@ -1,0 +1,95 @@
+//! Parameters of [`integrate`](crate::integrate).
+
+use relief_geom::DepthMap;
+
+/// Sigmoid sharpness of the bilateral weights (BiNI paper, Sec. 3.2; upstream default).
+pub const DEFAULT_K: f64 = 2.0;
+/// IRLS stops when the relative energy change falls below this (upstream default).
+pub const DEFAULT_TOL: f64 = 1e-4;
+/// At most this many IRLS iterations (linear solves) (upstream default).
+pub const DEFAULT_MAX_ITER: usize = 150;
+/// Relative residual at which the reference inner CG stops (upstream default).
+pub const REFERENCE_CG_TOL: f64 = 1e-3;
+/// Iteration cap of the reference inner CG (upstream default).
+pub const REFERENCE_CG_MAX_ITER: usize = 5000;
+
+/// How each IRLS step's linear system is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Solver {
+    /// The reference implementation's inner solve: Jacobi-preconditioned CG,
+    /// warm-started from the previous depth, stopped at a relative residual of
+    /// [`REFERENCE_CG_TOL`] or after [`REFERENCE_CG_MAX_ITER`] iterations. It
+    /// reproduces the authors' iteration counts and energies. The inexact inner
+    /// solve is part of what the reference computes.
+    #[default]
+    Reference,
+    /// Each IRLS step's system solved to a relative residual of 1e-10 by CG
+    /// preconditioned with an aggregation multigrid V-cycle: the exact IRLS
+    /// trajectory of the BiNI energy, a different (lower-energy) answer than
+    /// the reference's.
+    Exact,
+}
+
+impl Solver {
+    /// `"reference"` or `"exact"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Solver::Reference => "reference",
+            Solver::Exact => "exact",
+        }
+    }
+}
+
+/// A depth prior: known depths on some pixels pull the solution toward them.
+#[derive(Clone, Debug)]
+pub struct DepthPrior {
+    /// Prior depth per pixel (same size as the normal map); NaN means no prior.
+    pub depth: DepthMap,
+    /// Weight lambda1 of the prior term (BiNI paper, Eq. 12).
+    pub weight: f64,
+}
+
+/// Parameters of bilateral normal integration. `Default` gives the paper's and
+/// the reference implementation's defaults.
+#[derive(Clone, Debug)]
+pub struct BiniParams {
+    /// Sigmoid sharpness k of the bilateral weights; k = 0 gives equal weights
+    /// (a Poisson-style smooth integration).
+    pub k: f64,
+    /// Relative energy change below which IRLS stops.
+    pub tol: f64,
+    /// Maximum number of IRLS iterations.
+    pub max_iter: usize,
+    /// Inner solver.
+    pub solver: Solver,
+    /// Relative residual tolerance of the inner CG (reference solver only).
+    pub cg_tol: f64,
+    /// Iteration cap of the inner CG.
+    pub cg_max_iter: usize,
+    /// Pixels whose normal faces the camera less than this cosine are excluded
+    /// (counted as grazing). `None` (the default, as the reference) keeps them:
+    /// BiNI's equations are scaled by the facing component rather than divided
+    /// by it, so grazing and even slightly back-facing normals stay finite.
+    pub min_facing_cos: Option<f64>,
+    /// Optional depth prior.
+    pub prior: Option<DepthPrior>,
+    /// Worker threads for the inner solve (`0`: use the rayon pool's size, at
+    /// most 2 per solve by default design). Results do not depend on it.
+    pub threads: usize,
+}
+
+impl Default for BiniParams {
+    fn default() -> Self {
+        Self {
+            k: DEFAULT_K,
+            tol: DEFAULT_TOL,
+            max_iter: DEFAULT_MAX_ITER,
+            solver: Solver::Reference,
+            cg_tol: REFERENCE_CG_TOL,
+            cg_max_iter: REFERENCE_CG_MAX_ITER,
+            min_facing_cos: None,
+            prior: None,
+            threads: 0,
+        }
+    }
+}

@@ -1,0 +1,191 @@
+//! The normal-equation matrix `A'WA (+ lambda1 M)` as a symmetric 5-point
+//! stencil on the unknowns: three values per pixel (diagonal, coupling to the
+//! right neighbour, coupling to the down neighbour); the left and up couplings
+//! are read from the neighbour. Refilled per IRLS step; the pattern never
+//! changes.
+
+use crate::problem::{Problem, Segment, NONE};
+
+/// Pixels per work chunk of the parallel passes. The chunk partition is fixed
+/// by the problem alone, so results do not depend on the thread count.
+const CHUNK_PIXELS: usize = 8192;
+
+/// Stencil values of the current system (guarded layout, length n + 2).
+pub(crate) struct Stencil {
+    pub diag: Vec<f64>,
+    pub right: Vec<f64>,
+    pub down: Vec<f64>,
+}
+
+/// A contiguous range of segments and the unknowns they cover.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Chunk {
+    pub segments: (usize, usize),
+    pub pixels: (usize, usize),
+}
+
+impl Stencil {
+    pub fn zeros(n: usize) -> Self {
+        Self {
+            diag: vec![0.0; n + 2],
+            right: vec![0.0; n + 2],
+            down: vec![0.0; n + 2],
+        }
+    }
+
+    /// Fills `A'WA + lambda1 * prior_mask` and `rhs = A'Wb + lambda1 * prior`.
+    /// `prior` holds `(weight, value)` per unknown for pixels with a prior.
+    pub fn assemble(
+        &mut self,
+        p: &Problem,
+        w_u: &[f64],
+        w_v: &[f64],
+        prior: Option<(&[f64], f64)>,
+        rhs: &mut [f64],
+    ) {
+        self.diag.fill(0.0);
+        self.right.fill(0.0);
+        self.down.fill(0.0);
+        rhs.fill(0.0);
+        for i in 1..=p.n {
+            let (sv, sh) = (p.nz_v[i], p.nz_h[i]);
+            let (bv, bh) = (p.b_v[i], p.b_h[i]);
+            let u = p.up[i];
+            if u != NONE {
+                let u = u as usize;
+                let w = w_u[i];
+                let c = w * sv * sv;
+                self.diag[i] += c;
+                self.diag[u] += c;
+                self.down[u] -= c;
+                let f = w * sv * bv;
+                rhs[u] += f;
+                rhs[i] -= f;
+            }
+            let d = p.down[i];
+            if d != NONE {
+                let d = d as usize;
+                let w = 1.0 - w_u[i];
+                let c = w * sv * sv;
+                self.diag[i] += c;
+                self.diag[d] += c;
+                self.down[i] -= c;
+                let f = w * sv * bv;
+                rhs[i] += f;
+                rhs[d] -= f;
+            }
+            let r = p.right[i];
+            if r != NONE {
+                let r = r as usize;
+                let w = w_v[i];
+                let c = w * sh * sh;
+                self.diag[i] += c;
+                self.diag[r] += c;
+                self.right[i] -= c;
+                let f = w * sh * bh;
+                rhs[r] += f;
+                rhs[i] -= f;
+            }
+            let l = p.left[i];
+            if l != NONE {
+                let l = l as usize;
+                let w = 1.0 - w_v[i];
+                let c = w * sh * sh;
+                self.diag[i] += c;
+                self.diag[l] += c;
+                self.right[l] -= c;
+                let f = w * sh * bh;
+                rhs[i] += f;
+                rhs[l] -= f;
+            }
+        }
+        if let Some((values, lambda)) = prior {
+            for i in 1..=p.n {
+                if values[i].is_finite() {
+                    self.diag[i] += lambda;
+                    rhs[i] += lambda * values[i];
+                }
+            }
+        }
+    }
+
+    /// `y = A x` over the unknowns of `segs`, written to `y[first..]` where
+    /// `first` is the first unknown of `segs`; returns `sum x_i y_i`.
+    #[inline]
+    pub fn apply_dot(&self, segs: &[Segment], x: &[f64], y: &mut [f64], first: usize) -> f64 {
+        let mut dot = 0.0;
+        for s in segs {
+            let (a, b) = (s.start as usize, s.end as usize);
+            let yo = &mut y[a - first..b - first];
+            dot += match (s.up_offset, s.down_offset) {
+                (0, 0) => self.run::<false, false>(a, b, 0, 0, x, yo),
+                (ou, 0) => self.run::<true, false>(a, b, ou as usize, 0, x, yo),
+                (0, od) => self.run::<false, true>(a, b, 0, od as usize, x, yo),
+                (ou, od) => self.run::<true, true>(a, b, ou as usize, od as usize, x, yo),
+            };
+        }
+        dot
+    }
+
+    #[inline(always)]
+    fn run<const UP: bool, const DOWN: bool>(
+        &self,
+        a: usize,
+        b: usize,
+        ou: usize,
+        od: usize,
+        x: &[f64],
+        y: &mut [f64],
+    ) -> f64 {
+        let len = b - a;
+        let diag = &self.diag[a..b];
+        let right = &self.right[a..b];
+        let left = &self.right[a - 1..b - 1];
+        let xc = &x[a..b];
+        let xr = &x[a + 1..b + 1];
+        let xl = &x[a - 1..b - 1];
+        let (down, xd) = if DOWN {
+            (&self.down[a..b], &x[a + od..b + od])
+        } else {
+            (&self.down[a..b], &x[a..b])
+        };
+        let (up, xu) = if UP {
+            (&self.down[a - ou..b - ou], &x[a - ou..b - ou])
+        } else {
+            (&self.down[a..b], &x[a..b])
+        };
+        let y = &mut y[..len];
+        let mut dot = 0.0;
+        for j in 0..len {
+            let mut v = diag[j] * xc[j] + right[j] * xr[j] + left[j] * xl[j];
+            if DOWN {
+                v += down[j] * xd[j];
+            }
+            if UP {
+                v += up[j] * xu[j];
+            }
+            y[j] = v;
+            dot += xc[j] * v;
+        }
+        dot
+    }
+}
+
+/// Splits the segments into chunks of about [`CHUNK_PIXELS`] unknowns.
+pub(crate) fn make_chunks(segments: &[Segment]) -> Vec<Chunk> {
+    let mut chunks = Vec::new();
+    let mut s0 = 0;
+    let mut count = 0;
+    for (k, s) in segments.iter().enumerate() {
+        count += (s.end - s.start) as usize;
+        if count >= CHUNK_PIXELS || k + 1 == segments.len() {
+            chunks.push(Chunk {
+                segments: (s0, k + 1),
+                pixels: (segments[s0].start as usize, s.end as usize),
+            });
+            s0 = k + 1;
+            count = 0;
+        }
+    }
+    chunks
+}
