@@ -41,7 +41,7 @@ impl ExactSolver {
             x,
             EXACT_TOL,
             max_iter.max(20_000),
-            p.n >= 4096,
+            if p.n >= 16_384 { 2 } else { 1 },
             &mut self.work,
         )
     }

@@ -52,8 +52,8 @@ use std::time::Instant;
 use relief_geom::{DepthMap, Grid, Mask, NormalMap, Projection};
 
 pub use params::{
-    BiniParams, DepthPrior, Solver, DEFAULT_K, DEFAULT_MAX_ITER, DEFAULT_TOL, REFERENCE_CG_MAX_ITER,
-    REFERENCE_CG_TOL,
+    BiniParams, DepthPrior, Solver, DEFAULT_K, DEFAULT_MAX_ITER, DEFAULT_TOL,
+    REFERENCE_CG_MAX_ITER, REFERENCE_CG_TOL,
 };
 
 use problem::Problem;
@@ -262,7 +262,7 @@ pub fn integrate_with_progress(
     let mut inv_diag = vec![0.0; n + 2];
     let chunks = stencil::make_chunks(&problem.segments);
     let mut work = pcg::CgWork::new(n);
-    let parallel = params.threads != 1 && n >= 4096;
+    let threads = solver_threads(params.threads, n);
     let mut exact_solver = match params.solver {
         Solver::Exact => Some(exact::ExactSolver::new(&problem)),
         Solver::Reference => None,
@@ -302,7 +302,9 @@ pub fn integrate_with_progress(
             &problem,
             &w_u,
             &w_v,
-            prior.as_deref().map(|v| (v, params.prior.as_ref().unwrap().weight)),
+            prior
+                .as_deref()
+                .map(|v| (v, params.prior.as_ref().unwrap().weight)),
             &mut rhs,
         );
         let t1 = Instant::now();
@@ -318,7 +320,7 @@ pub fn integrate_with_progress(
                     &mut z,
                     params.cg_tol,
                     params.cg_max_iter,
-                    parallel,
+                    threads,
                     &mut work,
                 )
             }
@@ -395,6 +397,16 @@ pub fn integrate_with_progress(
     })
 }
 
+/// Threads for an inner solve of `n` unknowns: `requested`, or (0) up to two,
+/// one per 8k unknowns (smaller systems are faster on one thread).
+fn solver_threads(requested: usize, n: usize) -> usize {
+    if requested > 0 {
+        return requested;
+    }
+    let available = std::thread::available_parallelism().map_or(1, |v| v.get());
+    available.min(2).min(n / 8_192).max(1)
+}
+
 fn check_params(p: &BiniParams) -> Result<(), BiniError> {
     let bad = |m: String| Err(BiniError::InvalidParameter(m));
     if !(p.k.is_finite() && p.k >= 0.0) {
@@ -411,7 +423,10 @@ fn check_params(p: &BiniParams) -> Result<(), BiniError> {
     }
     if let Some(pr) = &p.prior {
         if !(pr.weight.is_finite() && pr.weight > 0.0) {
-            return bad(format!("prior weight must be finite and > 0, got {}", pr.weight));
+            return bad(format!(
+                "prior weight must be finite and > 0, got {}",
+                pr.weight
+            ));
         }
     }
     Ok(())

@@ -4,11 +4,14 @@
 //! 2. `x += alpha p`, `r -= alpha q` together with `r'r` and `r' D^-1 r`;
 //! 3. `p = D^-1 r + beta p`.
 //!
-//! Each pass runs over a fixed partition of the unknowns into chunks (in
-//! parallel when asked); partial sums are added in chunk order, so the result
-//! is the same for any number of threads.
+//! The unknowns are cut into fixed chunks (by the problem alone); each pass
+//! writes only its own chunk and the partial sums are added in chunk order,
+//! so the result is bit-identical for any number of threads. With several
+//! threads, each owns a contiguous range of chunks for the whole solve and
+//! the threads meet at a barrier after every pass: three barriers per CG
+//! iteration and no task scheduling inside the loop.
 
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use crate::problem::Problem;
 use crate::stencil::{Chunk, Stencil};
@@ -47,35 +50,124 @@ pub(crate) fn jacobi_inverse(diag: &[f64], out: &mut [f64]) {
     }
 }
 
-/// Splits a guarded vector into the mutable per-chunk slices.
-fn split<'a>(mut v: &'a mut [f64], chunks: &[Chunk]) -> Vec<&'a mut [f64]> {
-    let mut out = Vec::with_capacity(chunks.len());
-    let mut at = 0;
-    for c in chunks {
-        let (_, rest) = v.split_at_mut(c.pixels.0 - at);
-        let (mine, rest) = rest.split_at_mut(c.pixels.1 - c.pixels.0);
-        out.push(mine);
-        v = rest;
-        at = c.pixels.1;
-    }
-    out
+/// A vector written by several threads, each only inside its own chunks
+/// between two barriers, and read anywhere only after a barrier.
+#[derive(Clone, Copy)]
+struct Shared {
+    ptr: *mut f64,
+    len: usize,
 }
 
-fn run<T: Send, R: Send>(
-    chunks: &[Chunk],
-    items: Vec<T>,
-    parallel: bool,
-    f: impl Fn(&Chunk, T) -> R + Sync + Send,
-) -> Vec<R> {
-    if parallel {
-        chunks
-            .par_iter()
-            .zip(items.into_par_iter())
-            .map(|(c, t)| f(c, t))
-            .collect()
-    } else {
-        chunks.iter().zip(items).map(|(c, t)| f(c, t)).collect()
+// SAFETY: access is coordinated by the barrier discipline documented on the type.
+unsafe impl Send for Shared {}
+// SAFETY: as above.
+unsafe impl Sync for Shared {}
+
+impl Shared {
+    fn new(v: &mut [f64]) -> Self {
+        Self {
+            ptr: v.as_mut_ptr(),
+            len: v.len(),
+        }
     }
+
+    /// # Safety
+    /// No other thread writes `a..b` while the slice lives.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn range(&self, a: usize, b: usize) -> &mut [f64] {
+        assert!(a <= b && b <= self.len);
+        // SAFETY: in bounds (asserted); exclusivity is the caller's promise.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(a), b - a) }
+    }
+
+    /// # Safety
+    /// No thread writes anywhere in the vector while the slice lives.
+    unsafe fn all(&self) -> &[f64] {
+        // SAFETY: the caller promises no concurrent writes.
+        unsafe { std::slice::from_raw_parts(self.ptr, self.len) }
+    }
+}
+
+/// A barrier that spins briefly, then yields (so it degrades gracefully when
+/// the machine is oversubscribed).
+struct SpinBarrier {
+    arrived: AtomicUsize,
+    generation: AtomicUsize,
+    threads: usize,
+}
+
+impl SpinBarrier {
+    fn new(threads: usize) -> Self {
+        Self {
+            arrived: AtomicUsize::new(0),
+            generation: AtomicUsize::new(0),
+            threads,
+        }
+    }
+
+    fn wait(&self) {
+        if self.threads == 1 {
+            return;
+        }
+        let gen = self.generation.load(Ordering::Acquire);
+        if self.arrived.fetch_add(1, Ordering::AcqRel) + 1 == self.threads {
+            self.arrived.store(0, Ordering::Relaxed);
+            self.generation.fetch_add(1, Ordering::Release);
+        } else {
+            let mut spins = 0u32;
+            while self.generation.load(Ordering::Acquire) == gen {
+                if spins < 20_000 {
+                    std::hint::spin_loop();
+                    spins += 1;
+                } else {
+                    std::thread::yield_now();
+                }
+            }
+        }
+    }
+}
+
+/// Per-chunk partial sums (two per chunk), stored as f64 bits.
+struct Partials(Vec<[AtomicU64; 2]>);
+
+impl Partials {
+    fn new(n: usize) -> Self {
+        Self(
+            (0..n)
+                .map(|_| [AtomicU64::new(0), AtomicU64::new(0)])
+                .collect(),
+        )
+    }
+    fn set(&self, c: usize, a: f64, b: f64) {
+        self.0[c][0].store(a.to_bits(), Ordering::Relaxed);
+        self.0[c][1].store(b.to_bits(), Ordering::Relaxed);
+    }
+    /// Sums in chunk order (the same on every thread).
+    fn sum(&self) -> (f64, f64) {
+        self.0.iter().fold((0.0, 0.0), |(a, b), p| {
+            (
+                a + f64::from_bits(p[0].load(Ordering::Relaxed)),
+                b + f64::from_bits(p[1].load(Ordering::Relaxed)),
+            )
+        })
+    }
+}
+
+/// Everything a worker needs.
+struct Ctx<'a> {
+    problem: &'a Problem,
+    chunks: &'a [Chunk],
+    a: &'a Stencil,
+    inv_diag: &'a [f64],
+    rhs: &'a [f64],
+    x: Shared,
+    r: Shared,
+    p: Shared,
+    q: Shared,
+    partials: Partials,
+    barrier: SpinBarrier,
+    threshold: f64,
+    max_iter: usize,
 }
 
 /// Solves `A x = rhs` from the warm start in `x`, stopping when
@@ -89,11 +181,9 @@ pub(crate) fn solve(
     x: &mut [f64],
     tol: f64,
     max_iter: usize,
-    parallel: bool,
+    threads: usize,
     work: &mut CgWork,
 ) -> CgInfo {
-    let segs = &problem.segments;
-    let CgWork { r, p, q } = work;
     let rhs_norm = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
     if rhs_norm == 0.0 {
         x.fill(0.0);
@@ -102,79 +192,142 @@ pub(crate) fn solve(
             converged: true,
         };
     }
-    let threshold = tol * rhs_norm;
+    let threads = threads.clamp(1, chunks.len().max(1));
+    let ctx = Ctx {
+        problem,
+        chunks,
+        a,
+        inv_diag,
+        rhs,
+        x: Shared::new(x),
+        r: Shared::new(&mut work.r),
+        p: Shared::new(&mut work.p),
+        q: Shared::new(&mut work.q),
+        partials: Partials::new(chunks.len()),
+        barrier: SpinBarrier::new(threads),
+        threshold: tol * rhs_norm,
+        max_iter,
+    };
+    // Contiguous chunk ranges of about equal pixel counts.
+    let total = chunks.last().map_or(0, |c| c.pixels.1) - chunks.first().map_or(0, |c| c.pixels.0);
+    let mut ranges = Vec::with_capacity(threads);
+    let mut c0 = 0;
+    for t in 0..threads {
+        let goal = chunks[0].pixels.0 + total * (t + 1) / threads;
+        let mut c1 = c0;
+        while c1 < chunks.len() && (t + 1 == threads || chunks[c1].pixels.1 <= goal || c1 == c0) {
+            c1 += 1;
+        }
+        ranges.push((c0, c1));
+        c0 = c1;
+    }
+    if threads == 1 {
+        return worker(&ctx, ranges[0]);
+    }
+    std::thread::scope(|s| {
+        for &range in &ranges[1..] {
+            let ctx = &ctx;
+            s.spawn(move || worker(ctx, range));
+        }
+        worker(&ctx, ranges[0])
+    })
+}
+
+/// The CG loop as run by one thread on chunks `mine.0..mine.1`. Every thread
+/// computes the same scalars from the same partial sums, so they agree on
+/// when to stop.
+fn worker(ctx: &Ctx, mine: (usize, usize)) -> CgInfo {
+    let segs = &ctx.problem.segments;
+    let chunks = &ctx.chunks[mine.0..mine.1];
+    let (rhs, inv_diag) = (ctx.rhs, ctx.inv_diag);
 
     // r = rhs - A x; p = D^-1 r.
-    {
-        let xs: &[f64] = x;
-        run(chunks, split(q, chunks), parallel, |c, qs| {
-            a.apply_dot(&segs[c.segments.0..c.segments.1], xs, qs, c.pixels.0)
-        });
+    for (k, c) in chunks.iter().enumerate() {
+        let (a, b) = c.pixels;
+        // SAFETY: x is only read during this pass; q, r, p are written in own chunks only.
+        let (xs, qs, rs, ps) = unsafe {
+            (
+                ctx.x.all(),
+                ctx.q.range(a, b),
+                ctx.r.range(a, b),
+                ctx.p.range(a, b),
+            )
+        };
+        ctx.a
+            .apply_dot(&segs[c.segments.0..c.segments.1], xs, qs, a);
+        let (mut rr, mut rz) = (0.0, 0.0);
+        for j in 0..qs.len() {
+            let v = rhs[a + j] - qs[j];
+            rs[j] = v;
+            let z = inv_diag[a + j] * v;
+            ps[j] = z;
+            rr += v * v;
+            rz += v * z;
+        }
+        ctx.partials.set(mine.0 + k, rr, rz);
     }
-    let sums = {
-        let (qs, ps) = (&*q, split(p, chunks));
-        let items: Vec<_> = split(r, chunks).into_iter().zip(ps).collect();
-        run(chunks, items, parallel, |c, (rs, ps)| {
-            let mut rr = 0.0;
-            let mut rz = 0.0;
-            let base = c.pixels.0;
-            for j in 0..rs.len() {
-                let i = base + j;
-                let v = rhs[i] - qs[i];
-                rs[j] = v;
-                let z = inv_diag[i] * v;
-                ps[j] = z;
-                rr += v * v;
-                rz += v * z;
-            }
-            (rr, rz)
-        })
-    };
-    let (mut rr, mut rz) = sum_pairs(&sums);
-    if rr.sqrt() <= threshold {
+    ctx.barrier.wait();
+    let (rr, mut rz) = ctx.partials.sum();
+    if rr.sqrt() <= ctx.threshold {
         return CgInfo {
             iterations: 0,
             converged: true,
         };
     }
+    ctx.barrier.wait();
 
-    for it in 1..=max_iter {
+    for it in 1..=ctx.max_iter {
         // Pass 1: q = A p, p'q.
-        let pq: f64 = {
-            let ps: &[f64] = p;
-            run(chunks, split(q, chunks), parallel, |c, qs| {
-                a.apply_dot(&segs[c.segments.0..c.segments.1], ps, qs, c.pixels.0)
-            })
-            .iter()
-            .sum()
-        };
-        let alpha = rz / pq;
+        for (k, c) in chunks.iter().enumerate() {
+            // SAFETY: p is read-only in this pass; q written in own chunk only.
+            let (ps, qs) = unsafe { (ctx.p.all(), ctx.q.range(c.pixels.0, c.pixels.1)) };
+            let pq = ctx
+                .a
+                .apply_dot(&segs[c.segments.0..c.segments.1], ps, qs, c.pixels.0);
+            ctx.partials.set(mine.0 + k, pq, 0.0);
+        }
+        ctx.barrier.wait();
+        let alpha = rz / ctx.partials.sum().0;
+        ctx.barrier.wait();
         // Pass 2: x += alpha p, r -= alpha q, r'r, r'D^-1 r.
-        let sums = {
-            let (ps, qs) = (&*p, &*q);
-            let items: Vec<_> = split(x, chunks)
-                .into_iter()
-                .zip(split(r, chunks))
-                .collect();
-            run(chunks, items, parallel, |c, (xs, rs)| {
-                let base = c.pixels.0;
-                let (mut rr, mut rz) = (0.0, 0.0);
-                let pc = &ps[base..base + xs.len()];
-                let qc = &qs[base..base + xs.len()];
-                let dc = &inv_diag[base..base + xs.len()];
-                for j in 0..xs.len() {
-                    xs[j] += alpha * pc[j];
-                    let v = rs[j] - alpha * qc[j];
-                    rs[j] = v;
-                    rr += v * v;
-                    rz += v * dc[j] * v;
+        for (k, c) in chunks.iter().enumerate() {
+            let (a, b) = c.pixels;
+            // SAFETY: every vector touched here is accessed in own chunk only.
+            let (xs, rs, ps, qs) = unsafe {
+                (
+                    ctx.x.range(a, b),
+                    ctx.r.range(a, b),
+                    ctx.p.range(a, b),
+                    ctx.q.range(a, b),
+                )
+            };
+            let dc = &inv_diag[a..b];
+            let (mut rr, mut rz) = ([0.0f64; 4], [0.0f64; 4]);
+            let len = xs.len();
+            let mut j = 0;
+            while j + 4 <= len {
+                for l in 0..4 {
+                    let t = j + l;
+                    xs[t] += alpha * ps[t];
+                    let v = rs[t] - alpha * qs[t];
+                    rs[t] = v;
+                    rr[l] += v * v;
+                    rz[l] += v * dc[t] * v;
                 }
-                (rr, rz)
-            })
-        };
-        let (rr_new, rz_new) = sum_pairs(&sums);
-        rr = rr_new;
-        if rr.sqrt() <= threshold {
+                j += 4;
+            }
+            for t in j..len {
+                xs[t] += alpha * ps[t];
+                let v = rs[t] - alpha * qs[t];
+                rs[t] = v;
+                rr[0] += v * v;
+                rz[0] += v * dc[t] * v;
+            }
+            ctx.partials.set(mine.0 + k, sum4(rr), sum4(rz));
+        }
+        ctx.barrier.wait();
+        let (rr, rz_new) = ctx.partials.sum();
+        if rr.sqrt() <= ctx.threshold {
             return CgInfo {
                 iterations: it,
                 converged: true,
@@ -182,26 +335,28 @@ pub(crate) fn solve(
         }
         let beta = rz_new / rz;
         rz = rz_new;
-        // Pass 3: p = D^-1 r + beta p.
-        {
-            let rs: &[f64] = r;
-            run(chunks, split(p, chunks), parallel, |c, ps| {
-                let base = c.pixels.0;
-                let rc = &rs[base..base + ps.len()];
-                let dc = &inv_diag[base..base + ps.len()];
-                for j in 0..ps.len() {
-                    ps[j] = dc[j] * rc[j] + beta * ps[j];
-                }
-            });
+        // Pass 3: p = D^-1 r + beta p (own chunks); partials are free again
+        // only after everyone has read them, which the barrier below ensures
+        // before the next pass 1 writes them.
+        for c in chunks {
+            let (a, b) = c.pixels;
+            // SAFETY: own chunk only.
+            let (rs, ps) = unsafe { (ctx.r.range(a, b), ctx.p.range(a, b)) };
+            let dc = &inv_diag[a..b];
+            for j in 0..ps.len() {
+                ps[j] = dc[j] * rs[j] + beta * ps[j];
+            }
         }
+        ctx.barrier.wait();
     }
-    let _ = rr;
     CgInfo {
-        iterations: max_iter,
+        iterations: ctx.max_iter,
         converged: false,
     }
 }
 
-fn sum_pairs(v: &[(f64, f64)]) -> (f64, f64) {
-    v.iter().fold((0.0, 0.0), |(a, b), (c, d)| (a + c, b + d))
+/// `(a0 + a1) + (a2 + a3)`: the fixed combination of four accumulators.
+#[inline(always)]
+fn sum4(a: [f64; 4]) -> f64 {
+    (a[0] + a[1]) + (a[2] + a[3])
 }

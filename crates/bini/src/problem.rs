@@ -206,7 +206,13 @@ fn build_segments(n: usize, up: &[u32], down: &[u32], right: &[u32]) -> Vec<Segm
     let mut segments = Vec::new();
     let mut i = 1usize;
     let offset_up = |i: usize| if up[i] == NONE { 0 } else { i as u32 - up[i] };
-    let offset_down = |i: usize| if down[i] == NONE { 0 } else { down[i] - i as u32 };
+    let offset_down = |i: usize| {
+        if down[i] == NONE {
+            0
+        } else {
+            down[i] - i as u32
+        }
+    };
     while i <= n {
         let (ou, od) = (offset_up(i), offset_down(i));
         let start = i;

@@ -155,19 +155,37 @@ impl Stencil {
             (&self.down[a..b], &x[a..b])
         };
         let y = &mut y[..len];
-        let mut dot = 0.0;
-        for j in 0..len {
-            let mut v = diag[j] * xc[j] + right[j] * xr[j] + left[j] * xl[j];
+        // Four independent accumulators break the floating-point add chain
+        // (the order is fixed, so results stay deterministic).
+        let mut acc = [0.0f64; 4];
+        let mut j = 0;
+        while j + 4 <= len {
+            for l in 0..4 {
+                let t = j + l;
+                let mut v = diag[t] * xc[t] + right[t] * xr[t] + left[t] * xl[t];
+                if DOWN {
+                    v += down[t] * xd[t];
+                }
+                if UP {
+                    v += up[t] * xu[t];
+                }
+                y[t] = v;
+                acc[l] += xc[t] * v;
+            }
+            j += 4;
+        }
+        for t in j..len {
+            let mut v = diag[t] * xc[t] + right[t] * xr[t] + left[t] * xl[t];
             if DOWN {
-                v += down[j] * xd[j];
+                v += down[t] * xd[t];
             }
             if UP {
-                v += up[j] * xu[j];
+                v += up[t] * xu[t];
             }
-            y[j] = v;
-            dot += xc[j] * v;
+            y[t] = v;
+            acc[0] += xc[t] * v;
         }
-        dot
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
     }
 }
 

@@ -1,1 +1,82 @@
-//! placeholder
+//! Reading and writing relief's files: normal maps (PNG, OpenEXR, NumPy),
+//! masks, intrinsics, depth maps, preview images and meshes (PLY, OBJ).
+//!
+//! This crate is pure file I/O; all computation lives elsewhere. Normals are
+//! converted on reading to relief's camera frame (OpenCV: x right, y down,
+//! z forward, normals toward the camera); every writer is atomic (a temporary
+//! file in the target's directory, then a rename).
+//!
+//! ```
+//! use relief_geom::{Grid, Mask, NormalFrame};
+//! use relief_io::{default_mask, read_normal_map, write_normal_map_png16};
+//!
+//! let dir = std::env::temp_dir().join(format!("relief-io-doc-{}", std::process::id()));
+//! std::fs::create_dir_all(&dir)?;
+//! let path = dir.join("normals.png");
+//!
+//! // A 4 x 3 map facing the camera (camera frame: -z), written as 16-bit PNG
+//! // in the OpenGL encoding and read back.
+//! let normals = Grid::filled(4, 3, [0.0, 0.0, -1.0]);
+//! write_normal_map_png16(&path, &normals, &Mask::filled(4, 3, true))?;
+//! let loaded = read_normal_map(&path, NormalFrame::OpenGl, [false; 3])?;
+//! assert_eq!(loaded.bits, Some(16));
+//! assert!((loaded.normals.at(2, 1)[2] + 1.0).abs() < 1e-4);
+//! assert_eq!(default_mask(&loaded).count(), 12);
+//!
+//! // Errors name the problem first and the file last.
+//! let err = read_normal_map(&dir.join("missing.png"), NormalFrame::OpenGl, [false; 3]);
+//! assert!(err.unwrap_err().to_string().ends_with("missing.png"));
+//! # std::fs::remove_dir_all(&dir)?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod atomic;
+mod depth;
+mod error;
+mod exr;
+mod intrinsics;
+mod mask;
+mod mesh_files;
+mod normals;
+mod npy;
+mod png;
+mod preview;
+
+pub use atomic::{write_atomic, write_bytes, write_text};
+pub use depth::read_depth;
+pub use error::IoError;
+pub use exr::write_depth_exr;
+pub use intrinsics::read_intrinsics;
+pub use mask::read_mask;
+pub use mesh_files::{read_ply, write_obj, write_ply};
+pub use normals::{default_mask, read_normal_map, LoadedNormals, NormalFileFormat};
+pub use npy::{write_npy_f32, write_npy_normals_f32};
+pub use png::{write_png_gray16, write_png_gray8, write_png_rgb16, write_png_rgb8};
+pub use preview::{
+    turbo, write_depth_png, write_normal_map_png16, write_normals_png, write_weights_png,
+};
+
+#[cfg(test)]
+mod test_util {
+    use std::path::PathBuf;
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    static N: AtomicU64 = AtomicU64::new(0);
+
+    /// A fresh, empty directory under the system temp dir.
+    pub fn temp_dir(tag: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!(
+            "relief-io-test-{tag}-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// A file under /work/shared/data (read-only shared data).
+    pub fn shared_data(rel: &str) -> PathBuf {
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data")).join(rel)
+    }
+}

@@ -1,0 +1,237 @@
+//! `bini bench`: every object of a BiNI-layout data folder, in both solver
+//! modes, each run as its own `bini integrate` process (so seconds and peak
+//! memory are whole-process numbers), beside the reference's recorded values.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use serde_json::Value;
+
+/// Benchmark both solver modes on every object under a folder.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Data folder in the BiNI layout (object folders with normal_map.png, mask.png, optional K.txt and depth_gt.npz).
+    pub data: PathBuf,
+    /// Folder with the reference's recorded numbers (bini-upstream.md).
+    #[arg(long, default_value = "../shared/reference")]
+    pub reference: PathBuf,
+    /// Modes to run.
+    #[arg(long, value_delimiter = ',', default_value = "reference,exact")]
+    pub modes: Vec<String>,
+    /// Only objects whose name contains one of these.
+    #[arg(long, value_delimiter = ',')]
+    pub only: Vec<String>,
+    /// Skip objects whose name contains one of these.
+    #[arg(long, value_delimiter = ',')]
+    pub skip: Vec<String>,
+    /// Also write the table as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// One row of the reference's table.
+#[derive(Clone, Debug, Default)]
+struct RefRow {
+    iterations: Option<f64>,
+    energy: Option<f64>,
+    seconds: Option<f64>,
+    made: Option<f64>,
+}
+
+fn parse_reference(md: &str) -> Vec<(String, RefRow)> {
+    let num = |s: &str| {
+        s.trim()
+            .replace(',', "")
+            .split_whitespace()
+            .next()?
+            .parse::<f64>()
+            .ok()
+    };
+    md.lines()
+        .filter(|l| l.starts_with('|'))
+        .filter_map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            (cells.len() == 8 && num(cells[3]).is_some()).then(|| {
+                (
+                    cells[0].to_string(),
+                    RefRow {
+                        iterations: num(cells[4]),
+                        energy: num(cells[5]),
+                        seconds: num(cells[6]),
+                        made: num(cells[7]),
+                    },
+                )
+            })
+        })
+        .collect()
+}
+
+/// Object folders (those holding normal_map.png), one level of nesting deep.
+fn objects(root: &Path) -> Result<Vec<(String, PathBuf)>> {
+    let mut out = Vec::new();
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(root)
+        .with_context(|| format!("cannot list {}", root.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    dirs.sort();
+    for d in dirs {
+        let name = d.file_name().unwrap().to_string_lossy().to_string();
+        if d.join("normal_map.png").exists() {
+            out.push((name, d));
+        } else {
+            let mut sub: Vec<PathBuf> = std::fs::read_dir(&d)?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.join("normal_map.png").exists())
+                .collect();
+            sub.sort();
+            for s in sub {
+                let n = format!("{name}/{}", s.file_name().unwrap().to_string_lossy());
+                out.push((n, s));
+            }
+        }
+    }
+    if out.is_empty() {
+        bail!(
+            "no object folder (with normal_map.png) found under {}",
+            root.display()
+        );
+    }
+    Ok(out)
+}
+
+impl BenchArgs {
+    pub fn run(self) -> Result<()> {
+        let md_path = self.reference.join("bini-upstream.md");
+        let reference = std::fs::read_to_string(&md_path)
+            .map(|s| parse_reference(&s))
+            .unwrap_or_else(|_| {
+                eprintln!(
+                    "bini bench: no reference table at {} (ratios left empty)",
+                    md_path.display()
+                );
+                Vec::new()
+            });
+        let exe = std::env::current_exe()?;
+        let scratch = std::env::temp_dir().join(format!("bini-bench-{}", std::process::id()));
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        println!("bini bench: {} cores; each run is one `bini integrate` process; seconds = wall time of that process", cores);
+        println!(
+            "{:<22} {:>7} {:>9} {:>5} {:>12} {:>8} {:>7} {:>7} | {:>5} {:>12} {:>8} {:>7} {:>7}",
+            "object",
+            "pixels",
+            "mode",
+            "iters",
+            "energy",
+            "seconds",
+            "peakMiB",
+            "MADE",
+            "ref.it",
+            "ref.energy",
+            "ref.s",
+            "ratio",
+            "ref.MADE"
+        );
+        let mut rows = Vec::new();
+        let mut totals: Vec<(String, f64, f64, f64, usize)> = Vec::new();
+        for (name, dir) in objects(&self.data)? {
+            if !self.only.is_empty() && !self.only.iter().any(|o| name.contains(o.as_str())) {
+                continue;
+            }
+            if self.skip.iter().any(|s| name.contains(s.as_str())) {
+                continue;
+            }
+            let rf = reference
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, r)| r.clone())
+                .unwrap_or_default();
+            for mode in &self.modes {
+                let out = scratch.join(name.replace('/', "_")).join(mode);
+                let mut cmd = Command::new(&exe);
+                cmd.arg("integrate")
+                    .arg(dir.join("normal_map.png"))
+                    .arg("--mask")
+                    .arg(dir.join("mask.png"))
+                    .args(["--solver", mode, "--quiet", "--json", "-o"])
+                    .arg(&out);
+                if dir.join("K.txt").exists() {
+                    cmd.arg("--intrinsics").arg(dir.join("K.txt"));
+                }
+                if dir.join("depth_gt.npz").exists() {
+                    cmd.arg("--gt-depth").arg(dir.join("depth_gt.npz"));
+                }
+                let t0 = Instant::now();
+                let output = cmd
+                    .output()
+                    .with_context(|| format!("running {}", exe.display()))?;
+                let seconds = t0.elapsed().as_secs_f64();
+                if !output.status.success() {
+                    bail!(
+                        "{name} ({mode}) failed: {}",
+                        String::from_utf8_lossy(&output.stderr)
+                    );
+                }
+                let r: Value = serde_json::from_slice(&output.stdout)?;
+                let made = r["metrics"]["depth"]["made"].as_f64();
+                let peak = r["peak_memory_mib"].as_f64();
+                let fmt =
+                    |v: Option<f64>, p: usize| v.map_or("-".to_string(), |v| format!("{v:.p$}"));
+                println!(
+                    "{:<22} {:>7} {:>9} {:>5} {:>12.4} {:>8.3} {:>7} {:>7} | {:>5} {:>12} {:>8} {:>7} {:>7}",
+                    name,
+                    r["pixels"],
+                    mode,
+                    r["iterations"],
+                    r["energy"].as_f64().unwrap_or(f64::NAN),
+                    seconds,
+                    fmt(peak, 0),
+                    fmt(made, 3),
+                    fmt(rf.iterations, 0),
+                    fmt(rf.energy, 2),
+                    fmt(rf.seconds, 3),
+                    fmt(rf.seconds.map(|s| s / seconds), 2),
+                    fmt(rf.made, 3),
+                );
+                if name.starts_with("Fig7_diligent/") {
+                    match totals.iter_mut().find(|t| t.0 == *mode) {
+                        Some(t) => {
+                            t.1 += seconds;
+                            t.2 += rf.seconds.unwrap_or(0.0);
+                            t.3 += made.unwrap_or(0.0);
+                            t.4 += 1;
+                        }
+                        None => totals.push((
+                            mode.clone(),
+                            seconds,
+                            rf.seconds.unwrap_or(0.0),
+                            made.unwrap_or(0.0),
+                            1,
+                        )),
+                    }
+                }
+                rows.push(serde_json::json!({
+                    "object": name, "mode": mode, "pixels": r["pixels"], "iterations": r["iterations"],
+                    "energy": r["energy"], "seconds": seconds, "peak_memory_mib": peak, "made": made,
+                    "reference": {"iterations": rf.iterations, "energy": rf.energy, "seconds": rf.seconds, "made": rf.made},
+                }));
+                let _ = std::fs::remove_dir_all(&out);
+            }
+        }
+        for (mode, s, rs, made, n) in &totals {
+            println!(
+                "DiLiGenT ({n} objects), {mode}: {s:.3} s total vs reference {rs:.2} s ({:.2}x), mean MADE {:.3} mm",
+                rs / s,
+                made / *n as f64
+            );
+        }
+        let _ = std::fs::remove_dir_all(&scratch);
+        if let Some(p) = &self.json {
+            relief_io::write_text(p, &serde_json::to_string_pretty(&rows)?)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,328 @@
+//! `bini integrate`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use relief_bini::{BiniOutput, BiniParams, DepthPrior, Solver};
+use relief_geom::{DepthMap, Mask, NormalFrame, NormalMap, Projection, TriMesh};
+
+use crate::outputs::Staging;
+use crate::report;
+
+/// Frame of the vectors stored in the normal-map file.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum FrameArg {
+    /// x right, y up, z toward the viewer (DiLiGenT, BiNI data, StableNormal, Marigold).
+    Opengl,
+    /// x right, y down, z forward (normals facing the camera have z < 0).
+    Opencv,
+}
+
+/// Inner solver of each IRLS step.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SolverArg {
+    /// The authors' inner solve (Jacobi PCG, warm start, rtol 1e-3): reproduces their results.
+    Reference,
+    /// Each IRLS system solved exactly (multigrid-preconditioned CG to 1e-10).
+    Exact,
+}
+
+/// Integrate a normal map into depth (NPY, EXR), a mesh (PLY, OBJ), pictures and a JSON report.
+#[derive(Args, Clone, Debug)]
+pub struct IntegrateArgs {
+    /// Normal map: PNG (8/16-bit RGB(A), decoded v/(2^bits-1)*2-1), OpenEXR (RGB or X/Y/Z channels) or .npy (H x W x 3).
+    pub normals: PathBuf,
+    /// Mask PNG (non-zero = inside). Default: pixels whose normal is unit length within 10 % (and alpha >= 0.5).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Intrinsics K.txt (3 x 3, OpenCV convention): perspective integration. Without it: orthographic.
+    #[arg(long, short = 'K')]
+    pub intrinsics: Option<PathBuf>,
+    /// Pixel spacing of the orthographic projection, in depth units.
+    #[arg(long, default_value_t = 1.0)]
+    pub pixel_size: f64,
+    /// Frame of the stored normals.
+    #[arg(long, value_enum, default_value_t = FrameArg::Opengl)]
+    pub normal_frame: FrameArg,
+    /// Negate stored axes before conversion, e.g. `--flip y` or `--flip x,z`.
+    #[arg(long, value_delimiter = ',', value_parser = ["x", "y", "z"])]
+    pub flip: Vec<String>,
+    /// Sigmoid sharpness of the bilateral weights (0: equal weights, Poisson-like).
+    #[arg(long, default_value_t = relief_bini::DEFAULT_K)]
+    pub k: f64,
+    /// Stop when the relative energy change is below this.
+    #[arg(long, default_value_t = relief_bini::DEFAULT_TOL)]
+    pub tol: f64,
+    /// Maximum IRLS iterations.
+    #[arg(long, default_value_t = relief_bini::DEFAULT_MAX_ITER)]
+    pub max_iter: usize,
+    /// Inner solver.
+    #[arg(long, value_enum, default_value_t = SolverArg::Reference)]
+    pub solver: SolverArg,
+    /// Depth prior (npy/npz/exr, NaN = no prior) pulling the result toward known depths.
+    #[arg(long)]
+    pub depth_prior: Option<PathBuf>,
+    /// Weight lambda1 of the depth prior.
+    #[arg(long, default_value_t = 1e-4)]
+    pub lambda1: f64,
+    /// Exclude pixels whose normal faces the camera less than this cosine (default: keep all, as the reference).
+    #[arg(long)]
+    pub min_facing_cos: Option<f64>,
+    /// Ground-truth depth (npy/npz/exr) to score against.
+    #[arg(long)]
+    pub gt_depth: Option<PathBuf>,
+    /// Ground-truth normal map (same formats and frame as the input) to score against.
+    #[arg(long)]
+    pub gt_normals: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, short = 'o', default_value = "out")]
+    pub output: PathBuf,
+    /// Also write OUT/mesh.obj.
+    #[arg(long)]
+    pub obj: bool,
+    /// Keep mesh triangles across detected depth discontinuities.
+    #[arg(long)]
+    pub keep_discontinuities: bool,
+    /// Worker threads of the inner solve (0: automatic). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// No progress bar.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+    /// Print the report JSON on stdout instead of the summary line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Everything read from disk.
+pub struct Inputs {
+    pub normals: NormalMap,
+    pub mask: Mask,
+    pub projection: Projection,
+    pub gt_depth: Option<DepthMap>,
+    pub gt_normals: Option<NormalMap>,
+    pub prior: Option<DepthMap>,
+    pub read_seconds: f64,
+}
+
+impl IntegrateArgs {
+    pub fn run(self) -> Result<()> {
+        let report = self.execute()?;
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            println!("{}", report::summary_line(&report));
+        }
+        Ok(())
+    }
+
+    fn frame(&self) -> (NormalFrame, [bool; 3]) {
+        let frame = match self.normal_frame {
+            FrameArg::Opengl => NormalFrame::OpenGl,
+            FrameArg::Opencv => NormalFrame::OpenCv,
+        };
+        let mut flip = [false; 3];
+        for f in &self.flip {
+            flip[match f.as_str() {
+                "x" => 0,
+                "y" => 1,
+                _ => 2,
+            }] = true;
+        }
+        (frame, flip)
+    }
+
+    pub fn read_inputs(&self) -> Result<Inputs> {
+        let t0 = Instant::now();
+        let (frame, flip) = self.frame();
+        let loaded = relief_io::read_normal_map(&self.normals, frame, flip)?;
+        let size = loaded.normals.size();
+        let mask = match &self.mask {
+            Some(m) => relief_io::read_mask(m, Some(size))?,
+            None => relief_io::default_mask(&loaded),
+        };
+        let projection = match &self.intrinsics {
+            Some(k) => Projection::Perspective(relief_io::read_intrinsics(k)?),
+            None => {
+                if !(self.pixel_size.is_finite() && self.pixel_size > 0.0) {
+                    bail!("--pixel-size must be positive, got {}", self.pixel_size);
+                }
+                Projection::Orthographic {
+                    pixel_size: self.pixel_size,
+                }
+            }
+        };
+        let read_sized = |p: &Path, what: &str| -> Result<DepthMap> {
+            let d = relief_io::read_depth(p)?;
+            if d.size() != size {
+                bail!(
+                    "{what} is {} x {} but the normal map is {} x {}: {}",
+                    d.width(),
+                    d.height(),
+                    size.0,
+                    size.1,
+                    p.display()
+                );
+            }
+            Ok(d)
+        };
+        let gt_depth = self
+            .gt_depth
+            .as_deref()
+            .map(|p| read_sized(p, "GT depth"))
+            .transpose()?;
+        let prior = self
+            .depth_prior
+            .as_deref()
+            .map(|p| read_sized(p, "depth prior"))
+            .transpose()?;
+        let gt_normals = match &self.gt_normals {
+            Some(p) => {
+                let g = relief_io::read_normal_map(p, frame, flip)?;
+                if g.normals.size() != size {
+                    bail!(
+                        "GT normal map is {} x {} but the normal map is {} x {}: {}",
+                        g.normals.width(),
+                        g.normals.height(),
+                        size.0,
+                        size.1,
+                        p.display()
+                    );
+                }
+                Some(g.normals)
+            }
+            None => None,
+        };
+        Ok(Inputs {
+            normals: loaded.normals,
+            mask,
+            projection,
+            gt_depth,
+            gt_normals,
+            prior,
+            read_seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    pub fn params(&self) -> BiniParams {
+        BiniParams {
+            k: self.k,
+            tol: self.tol,
+            max_iter: self.max_iter,
+            solver: match self.solver {
+                SolverArg::Reference => Solver::Reference,
+                SolverArg::Exact => Solver::Exact,
+            },
+            min_facing_cos: self.min_facing_cos,
+            threads: self.threads,
+            ..BiniParams::default()
+        }
+    }
+
+    fn input_paths(&self) -> Vec<&Path> {
+        [
+            Some(self.normals.as_path()),
+            self.mask.as_deref(),
+            self.intrinsics.as_deref(),
+            self.depth_prior.as_deref(),
+            self.gt_depth.as_deref(),
+            self.gt_normals.as_deref(),
+        ]
+        .into_iter()
+        .flatten()
+        .collect()
+    }
+
+    /// Reads, integrates, meshes, scores and writes; returns the report.
+    pub fn execute(&self) -> Result<serde_json::Value> {
+        let t_start = Instant::now();
+        let inputs = self.read_inputs()?;
+        let mut staging = Staging::plan(&self.output, &self.input_paths(), self.obj)?;
+        let mut params = self.params();
+        if let Some(prior) = &inputs.prior {
+            params.prior = Some(DepthPrior {
+                depth: prior.clone(),
+                weight: self.lambda1,
+            });
+        }
+
+        let bar = if self.quiet {
+            ProgressBar::hidden()
+        } else {
+            let b = ProgressBar::new(params.max_iter as u64);
+            b.set_style(
+                ProgressStyle::with_template(
+                    "{spinner} IRLS {pos:>3}/{len} [{bar:30}] {msg} ({elapsed})",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
+            );
+            b
+        };
+        let out = relief_bini::integrate_with_progress(
+            &inputs.normals,
+            &inputs.mask,
+            &inputs.projection,
+            &params,
+            &mut |p| {
+                bar.set_position(p.iteration as u64);
+                bar.set_message(format!(
+                    "energy {:.6e}, change {:.2e}, cg {}",
+                    p.energy, p.relative_change, p.cg_iterations
+                ));
+            },
+        )
+        .with_context(|| format!("integrating {}", self.normals.display()))?;
+        bar.finish_and_clear();
+
+        let t_mesh = Instant::now();
+        let mesh = self.mesh(&out, &inputs.projection);
+        let mesh_seconds = t_mesh.elapsed().as_secs_f64();
+
+        let t_metrics = Instant::now();
+        let mut report = report::build(self, &inputs, &out, &mesh, &params);
+        report::add_metrics(&mut report, &inputs, &out);
+        let metrics_seconds = t_metrics.elapsed().as_secs_f64();
+
+        let t_write = Instant::now();
+        staging.write_all(&inputs, &out, &mesh, self.obj)?;
+        let write_seconds = t_write.elapsed().as_secs_f64();
+        report::set_seconds(
+            &mut report,
+            &out,
+            inputs.read_seconds,
+            mesh_seconds,
+            metrics_seconds,
+            write_seconds,
+            t_start.elapsed().as_secs_f64(),
+        );
+        report["peak_memory_mib"] = peak_memory_mib().map_or(serde_json::Value::Null, Into::into);
+        staging.write_report(&report)?;
+        staging.commit()?;
+        Ok(report)
+    }
+
+    fn mesh(&self, out: &BiniOutput, projection: &Projection) -> TriMesh {
+        let params = relief_mesh::GridMeshParams {
+            drop_discontinuities: !self.keep_discontinuities,
+            ..relief_mesh::GridMeshParams::default()
+        };
+        relief_mesh::grid_mesh(
+            &out.depth,
+            projection,
+            Some((&out.weights_vertical, &out.weights_horizontal)),
+            &params,
+        )
+    }
+}
+
+/// Peak resident memory of this process (Linux `VmHWM`), MiB.
+fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}

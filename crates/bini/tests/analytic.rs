@@ -1,0 +1,160 @@
+//! Closed-form surfaces from `relief-synth` integrated back: smooth ones to
+//! within 1e-3 of their depth range in both projections and both solver
+//! modes; the step piece by piece, where equal weights (k = 0) smear it.
+
+use relief_bini::{integrate, BiniParams, Solver};
+use relief_geom::{Grid, Projection};
+use relief_metrics::{relative_rmse_ls, Alignment};
+use relief_synth::{
+    default_orthographic, default_perspective, render, SphereParams, StepParams, Surface,
+};
+
+// BiNI's one-sided differences are first-order accurate, so the error of a
+// curved surface scales with pixel size over curvature radius: 128 x 96 puts
+// the sphere cap at ~38 px radius.
+const W: usize = 128;
+const H: usize = 96;
+
+fn projections() -> [(Projection, Alignment); 2] {
+    [
+        (default_orthographic(), Alignment::Offset),
+        (default_perspective(W, H), Alignment::Scale),
+    ]
+}
+
+/// The visible cap of a sphere up to 72.5 degrees from the view direction
+/// (facing cosine >= 0.3): closer to the rim the first-order discretisation
+/// error of BiNI exceeds 1e-3 of the depth range at this resolution.
+fn sphere_cap() -> Surface {
+    Surface::SphereCap(SphereParams {
+        min_facing_cosine: 0.3,
+        ..SphereParams::default()
+    })
+}
+
+/// A step whose height changes along the line (8 +- 4 units), so that its
+/// normals are not integrable across the line.
+fn step() -> (Surface, usize) {
+    let p = StepParams {
+        height: 8.0,
+        tilt_change: [0.0, 4.0],
+        ..StepParams::default()
+    };
+    (Surface::Step(p), p.column(W))
+}
+
+fn error(
+    surface: &Surface,
+    projection: &Projection,
+    alignment: Alignment,
+    params: &BiniParams,
+    groups: impl Fn(&relief_synth::Rendered) -> Grid<Option<u32>>,
+) -> (f64, usize) {
+    let r = render(surface, W, H, projection);
+    let out = integrate(&r.normals, &r.mask, projection, params).unwrap();
+    assert_eq!(out.info.pixels, r.mask.count());
+    let e = relative_rmse_ls(&out.depth, &r.depth, &groups(&r), alignment).unwrap();
+    (e, out.info.iterations)
+}
+
+fn whole(r: &relief_synth::Rendered) -> Grid<Option<u32>> {
+    Grid::from_fn(W, H, |c, row| r.mask.at(c, row).then_some(0))
+}
+
+#[test]
+fn smooth_surfaces_come_back_within_1e3_of_depth_range() {
+    for solver in [Solver::Reference, Solver::Exact] {
+        let params = BiniParams {
+            solver,
+            ..BiniParams::default()
+        };
+        for surface in [
+            Surface::plane_default(),
+            sphere_cap(),
+            Surface::bumps_default(),
+        ] {
+            for (projection, alignment) in projections() {
+                let (e, it) = error(&surface, &projection, alignment, &params, whole);
+                println!(
+                    "{} {} {:?}: {e:.2e} after {it} iterations",
+                    surface.name(),
+                    projection.name(),
+                    solver
+                );
+                assert!(
+                    e < 1e-3,
+                    "{} {} {:?}: relative RMSE {e:.2e}",
+                    surface.name(),
+                    projection.name(),
+                    solver
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn planes_are_exact_with_the_exact_solver() {
+    // A plane satisfies every difference equation exactly: only the inner
+    // solve's accuracy is left.
+    let params = BiniParams {
+        solver: Solver::Exact,
+        ..BiniParams::default()
+    };
+    for (projection, alignment) in projections() {
+        let (e, _) = error(
+            &Surface::plane_default(),
+            &projection,
+            alignment,
+            &params,
+            whole,
+        );
+        assert!(e < 1e-6, "plane {}: {e:.2e}", projection.name());
+    }
+}
+
+#[test]
+fn step_pieces_are_kept_where_equal_weights_smear_them() {
+    let (surface, column) = step();
+    // Each piece aligned on its own (the jump height is not observable from
+    // normals), leaving out the two columns next to the jump: BiNI's
+    // one-sided differences may attach either of them to the other piece.
+    let pieces = |r: &relief_synth::Rendered| {
+        Grid::from_fn(W, H, |c, row| {
+            if c + 1 == column || c == column {
+                None
+            } else {
+                r.pieces.at(c, row)
+            }
+        })
+    };
+    for (projection, alignment) in projections() {
+        let (bini, it) = error(
+            &surface,
+            &projection,
+            alignment,
+            &BiniParams::default(),
+            pieces,
+        );
+        let poisson = BiniParams {
+            k: 0.0,
+            ..BiniParams::default()
+        };
+        let (smooth, _) = error(&surface, &projection, alignment, &poisson, pieces);
+        println!(
+            "step {}: bini {bini:.2e} ({it} iterations), k = 0 {smooth:.2e}",
+            projection.name()
+        );
+        assert!(
+            smooth > 0.1,
+            "k = 0 should smear the step ({}): {smooth:.2e}",
+            projection.name()
+        );
+        assert!(bini < 1.5e-2, "step {}: {bini:.2e}", projection.name());
+        assert!(
+            bini * 10.0 < smooth,
+            "step {}: bini {bini:.2e} vs k = 0 {smooth:.2e}",
+            projection.name()
+        );
+    }
+}

@@ -1,0 +1,175 @@
+//! The crate's error type.
+
+use std::path::{Path, PathBuf};
+
+/// Everything that can go wrong reading or writing relief's files.
+///
+/// Every message names the problem first and the file's path last, e.g.
+/// `PNG is truncated or corrupt (unexpected end of file): data/normals.png`.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum IoError {
+    /// The file could not be opened or read.
+    #[error("cannot read file ({error}): {}", .path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        error: std::io::Error,
+    },
+    /// The file could not be written (or its temporary file renamed into place).
+    #[error("cannot write file ({error}): {}", .path.display())]
+    Write {
+        /// The file that was to be written.
+        path: PathBuf,
+        /// What the operating system or the encoder said.
+        error: std::io::Error,
+    },
+    /// The file's extension names a format that this reader does not handle.
+    #[error("unsupported {what} file type {extension:?} (expected {expected}): {}", .path.display())]
+    Unsupported {
+        /// What was to be read, e.g. `"normal map"`.
+        what: &'static str,
+        /// The file's extension as written (empty if none).
+        extension: String,
+        /// The accepted extensions, e.g. `".png, .exr or .npy"`.
+        expected: &'static str,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A PNG file is corrupt or has a layout that cannot be used.
+    #[error("{problem}: {}", .path.display())]
+    Png {
+        /// The problem, starting with "PNG".
+        problem: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// An OpenEXR file is corrupt or lacks the channels needed.
+    #[error("{problem}: {}", .path.display())]
+    Exr {
+        /// The problem, starting with "EXR".
+        problem: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A NumPy `.npy` / `.npz` file is corrupt or has the wrong shape or dtype.
+    #[error("{problem}: {}", .path.display())]
+    Npy {
+        /// The problem, starting with "NumPy".
+        problem: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A PLY file is corrupt, truncated or lacks vertex positions.
+    #[error("{problem}: {}", .path.display())]
+    Ply {
+        /// The problem, starting with "PLY".
+        problem: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// An intrinsics text file does not hold a usable 3 x 3 camera matrix.
+    #[error("{problem}: {}", .path.display())]
+    Intrinsics {
+        /// The problem, starting with the file's name.
+        problem: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A mask's size differs from the normal map's.
+    #[error(
+        "mask is {width} x {height} but the normal map is {expected_width} x {expected_height}: {}",
+        .path.display()
+    )]
+    MaskSize {
+        /// Width of the mask file.
+        width: usize,
+        /// Height of the mask file.
+        height: usize,
+        /// Width of the normal map.
+        expected_width: usize,
+        /// Height of the normal map.
+        expected_height: usize,
+        /// The mask file.
+        path: PathBuf,
+    },
+    /// The data handed to a writer cannot be written (e.g. sizes that disagree).
+    #[error("cannot write, {problem}: {}", .path.display())]
+    BadInput {
+        /// The problem.
+        problem: String,
+        /// The file that was to be written.
+        path: PathBuf,
+    },
+}
+
+impl IoError {
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            IoError::Read { path, .. }
+            | IoError::Write { path, .. }
+            | IoError::Unsupported { path, .. }
+            | IoError::Png { path, .. }
+            | IoError::Exr { path, .. }
+            | IoError::Npy { path, .. }
+            | IoError::Ply { path, .. }
+            | IoError::Intrinsics { path, .. }
+            | IoError::MaskSize { path, .. }
+            | IoError::BadInput { path, .. } => path,
+        }
+    }
+
+    pub(crate) fn read(path: &Path, error: std::io::Error) -> Self {
+        IoError::Read {
+            path: path.to_path_buf(),
+            error,
+        }
+    }
+
+    pub(crate) fn bad_input(path: &Path, problem: impl Into<String>) -> Self {
+        IoError::BadInput {
+            problem: problem.into(),
+            path: path.to_path_buf(),
+        }
+    }
+}
+
+/// Reads a whole file, mapping failures to [`IoError::Read`].
+pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>, IoError> {
+    std::fs::read(path).map_err(|e| IoError::read(path, e))
+}
+
+/// The file's extension in lower case (empty if none).
+pub(crate) fn extension_lower(path: &Path) -> String {
+    path.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+/// The file's extension as written (empty if none).
+pub(crate) fn extension_raw(path: &Path) -> String {
+    path.extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default()
+}
+
+/// Runs a third-party decoder, turning a panic inside it into an error so that
+/// bad input never brings the caller down.
+pub(crate) fn no_panic<T>(
+    decode: impl FnOnce() -> Result<T, IoError>,
+    on_panic: impl FnOnce(String) -> IoError,
+) -> Result<T, IoError> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode)) {
+        Ok(result) => result,
+        Err(payload) => {
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "decoder failed".to_string());
+            Err(on_panic(message))
+        }
+    }
+}

@@ -1,0 +1,485 @@
+//! Triangle meshes as PLY (binary write; binary or ASCII read) and OBJ files.
+
+use std::io::Write;
+use std::path::Path;
+
+use relief_geom::TriMesh;
+
+use crate::atomic::write_atomic;
+use crate::error::read_bytes;
+use crate::IoError;
+
+fn check_mesh(path: &Path, mesh: &TriMesh) -> Result<bool, IoError> {
+    let n = mesh.positions.len();
+    let with_normals = !mesh.normals.is_empty();
+    if with_normals && mesh.normals.len() != n {
+        return Err(IoError::bad_input(
+            path,
+            format!("mesh has {n} vertices but {} normals", mesh.normals.len()),
+        ));
+    }
+    if let Some((t, tri)) = mesh
+        .triangles
+        .iter()
+        .enumerate()
+        .find(|(_, tri)| tri.iter().any(|&i| i as usize >= n))
+    {
+        return Err(IoError::bad_input(
+            path,
+            format!("mesh triangle {t} {tri:?} refers past its {n} vertices"),
+        ));
+    }
+    Ok(with_normals)
+}
+
+/// Writes a mesh as a binary little-endian PLY file (atomic): `element vertex`
+/// with float `x y z` (and `nx ny nz` when the mesh has normals), `element face`
+/// with `list uchar int vertex_indices`. Opens in MeshLab, Open3D, trimesh and
+/// Blender.
+pub fn write_ply(path: &Path, mesh: &TriMesh) -> Result<(), IoError> {
+    let with_normals = check_mesh(path, mesh)?;
+    if mesh.positions.len() > i32::MAX as usize {
+        return Err(IoError::bad_input(
+            path,
+            "mesh has too many vertices for PLY int indices",
+        ));
+    }
+    let mut header =
+        String::from("ply\nformat binary_little_endian 1.0\ncomment written by relief\n");
+    header += &format!("element vertex {}\n", mesh.positions.len());
+    header += "property float x\nproperty float y\nproperty float z\n";
+    if with_normals {
+        header += "property float nx\nproperty float ny\nproperty float nz\n";
+    }
+    header += &format!("element face {}\n", mesh.triangles.len());
+    header += "property list uchar int vertex_indices\nend_header\n";
+    write_atomic(path, |w| {
+        w.write_all(header.as_bytes())?;
+        for (i, p) in mesh.positions.iter().enumerate() {
+            let mut record = [0u8; 24];
+            for (k, v) in p.iter().enumerate() {
+                record[4 * k..4 * k + 4].copy_from_slice(&(*v as f32).to_le_bytes());
+            }
+            if with_normals {
+                for (k, v) in mesh.normals[i].iter().enumerate() {
+                    record[12 + 4 * k..16 + 4 * k].copy_from_slice(&(*v as f32).to_le_bytes());
+                }
+                w.write_all(&record)?;
+            } else {
+                w.write_all(&record[..12])?;
+            }
+        }
+        for t in &mesh.triangles {
+            let mut record = [3u8; 13];
+            for (k, &i) in t.iter().enumerate() {
+                record[1 + 4 * k..5 + 4 * k].copy_from_slice(&(i as i32).to_le_bytes());
+            }
+            w.write_all(&record)?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes a mesh as a Wavefront OBJ file (atomic): `v x y z` lines, `vn` lines
+/// when the mesh has normals, and 1-based faces `f a//a b//b c//c` (or
+/// `f a b c` without normals).
+pub fn write_obj(path: &Path, mesh: &TriMesh) -> Result<(), IoError> {
+    let with_normals = check_mesh(path, mesh)?;
+    write_atomic(path, |w| {
+        writeln!(w, "# written by relief")?;
+        for p in &mesh.positions {
+            writeln!(w, "v {} {} {}", p[0], p[1], p[2])?;
+        }
+        if with_normals {
+            for n in &mesh.normals {
+                writeln!(w, "vn {} {} {}", n[0], n[1], n[2])?;
+            }
+        }
+        for t in &mesh.triangles {
+            let [a, b, c] = t.map(|i| i as u64 + 1);
+            if with_normals {
+                writeln!(w, "f {a}//{a} {b}//{b} {c}//{c}")?;
+            } else {
+                writeln!(w, "f {a} {b} {c}")?;
+            }
+        }
+        Ok(())
+    })
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn parse(name: &str) -> Option<Self> {
+        Some(match name {
+            "char" | "int8" => Scalar::I8,
+            "uchar" | "uint8" => Scalar::U8,
+            "short" | "int16" => Scalar::I16,
+            "ushort" | "uint16" => Scalar::U16,
+            "int" | "int32" => Scalar::I32,
+            "uint" | "uint32" => Scalar::U32,
+            "float" | "float32" => Scalar::F32,
+            "double" | "float64" => Scalar::F64,
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Scalar::I8 | Scalar::U8 => 1,
+            Scalar::I16 | Scalar::U16 => 2,
+            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
+            Scalar::F64 => 8,
+        }
+    }
+}
+
+#[derive(Debug)]
+enum Property {
+    Scalar(String, Scalar),
+    List(String, Scalar, Scalar),
+}
+
+impl Property {
+    fn name(&self) -> &str {
+        match self {
+            Property::Scalar(n, _) | Property::List(n, _, _) => n,
+        }
+    }
+}
+
+#[derive(Debug)]
+struct Element {
+    name: String,
+    count: usize,
+    properties: Vec<Property>,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Encoding {
+    Ascii,
+    Little,
+    Big,
+}
+
+/// Reads PLY body values one at a time, binary or ASCII.
+struct Body<'a> {
+    encoding: Encoding,
+    bytes: &'a [u8],
+    pos: usize,
+    tokens: std::str::SplitAsciiWhitespace<'a>,
+}
+
+impl Body<'_> {
+    fn next(&mut self, ty: Scalar) -> Option<f64> {
+        if self.encoding == Encoding::Ascii {
+            return self.tokens.next()?.parse::<f64>().ok();
+        }
+        let n = ty.size();
+        let raw = self.bytes.get(self.pos..self.pos + n)?;
+        self.pos += n;
+        let mut b = [0u8; 8];
+        b[..n].copy_from_slice(raw);
+        if self.encoding == Encoding::Big {
+            b[..n].reverse();
+        }
+        Some(match ty {
+            Scalar::I8 => b[0] as i8 as f64,
+            Scalar::U8 => b[0] as f64,
+            Scalar::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
+            Scalar::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
+            Scalar::I32 => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::F64 => f64::from_le_bytes(b),
+        })
+    }
+}
+
+/// Reads a PLY mesh: `binary_little_endian`, `binary_big_endian` or `ascii`;
+/// vertex `x y z` (any scalar type, float or double typically), optional
+/// `nx ny nz`, and faces as a list property `vertex_indices` (or
+/// `vertex_index`) of any integer types. Polygons are fan-triangulated; faces
+/// of fewer than 3 vertices are skipped; other elements and properties are
+/// ignored. Truncated files, missing `x y z` and out-of-range indices are
+/// errors.
+pub fn read_ply(path: &Path) -> Result<TriMesh, IoError> {
+    let bytes = read_bytes(path)?;
+    let err = |problem: String| IoError::Ply {
+        problem,
+        path: path.to_path_buf(),
+    };
+    if !bytes.starts_with(b"ply\n") && !bytes.starts_with(b"ply\r\n") {
+        return Err(err(
+            "PLY magic line \"ply\" missing (the file is not a PLY mesh)".into(),
+        ));
+    }
+    const END: &[u8] = b"\nend_header";
+    let end = bytes
+        .windows(END.len())
+        .position(|w| w == END)
+        .ok_or_else(|| err("PLY header is truncated (no end_header line)".into()))?
+        + 1;
+    let mut body_start = end + END.len() - 1;
+    while body_start < bytes.len() && bytes[body_start] != b'\n' {
+        body_start += 1;
+    }
+    body_start = (body_start + 1).min(bytes.len());
+    let header = std::str::from_utf8(&bytes[..end])
+        .map_err(|_| err("PLY header is not ASCII text".into()))?;
+
+    let mut encoding = None;
+    let mut elements: Vec<Element> = Vec::new();
+    for (lineno, line) in header.lines().enumerate().skip(1) {
+        let words: Vec<&str> = line.split_ascii_whitespace().collect();
+        let bad = || {
+            err(format!(
+                "PLY header line {} is malformed ({:?})",
+                lineno + 1,
+                line.trim()
+            ))
+        };
+        match words.as_slice() {
+            [] | ["comment", ..] | ["obj_info", ..] => {}
+            ["format", kind, _version] => {
+                encoding = Some(match *kind {
+                    "ascii" => Encoding::Ascii,
+                    "binary_little_endian" => Encoding::Little,
+                    "binary_big_endian" => Encoding::Big,
+                    other => return Err(err(format!("PLY format {other:?} is unknown"))),
+                });
+            }
+            ["element", name, count] => elements.push(Element {
+                name: name.to_string(),
+                count: count.parse().map_err(|_| bad())?,
+                properties: Vec::new(),
+            }),
+            ["property", "list", count_ty, item_ty, name] => {
+                let (Some(c), Some(i)) = (Scalar::parse(count_ty), Scalar::parse(item_ty)) else {
+                    return Err(bad());
+                };
+                elements
+                    .last_mut()
+                    .ok_or_else(bad)?
+                    .properties
+                    .push(Property::List(name.to_string(), c, i));
+            }
+            ["property", ty, name] => {
+                let t = Scalar::parse(ty).ok_or_else(bad)?;
+                elements
+                    .last_mut()
+                    .ok_or_else(bad)?
+                    .properties
+                    .push(Property::Scalar(name.to_string(), t));
+            }
+            _ => return Err(bad()),
+        }
+    }
+    let encoding = encoding.ok_or_else(|| err("PLY header has no format line".into()))?;
+    let body_bytes = &bytes[body_start..];
+    let text = if encoding == Encoding::Ascii {
+        std::str::from_utf8(body_bytes).map_err(|_| err("PLY ASCII body is not text".into()))?
+    } else {
+        ""
+    };
+    let mut body = Body {
+        encoding,
+        bytes: body_bytes,
+        pos: 0,
+        tokens: text.split_ascii_whitespace(),
+    };
+
+    let vertex = elements
+        .iter()
+        .find(|e| e.name == "vertex")
+        .ok_or_else(|| err("PLY has no vertex element".into()))?;
+    let find = |e: &Element, name: &str| e.properties.iter().position(|p| p.name() == name);
+    let xyz = ["x", "y", "z"].map(|n| find(vertex, n));
+    let [Some(ix), Some(iy), Some(iz)] = xyz else {
+        return Err(err("PLY vertices lack x, y, z properties".into()));
+    };
+    let nxyz = match ["nx", "ny", "nz"].map(|n| find(vertex, n)) {
+        [Some(a), Some(b), Some(c)] => Some([a, b, c]),
+        _ => None,
+    };
+
+    // A cap on up-front allocation: every record takes at least one byte.
+    let cap = |count: usize| count.min(body_bytes.len());
+    let mut mesh = TriMesh::default();
+    let mut values = Vec::new();
+    for element in &elements {
+        let is_vertex = element.name == "vertex";
+        let is_face = element.name == "face";
+        let face_list = if is_face {
+            element
+                .properties
+                .iter()
+                .position(|p| matches!(p, Property::List(n, _, _) if n == "vertex_indices" || n == "vertex_index"))
+                .or_else(|| element.properties.iter().position(|p| matches!(p, Property::List(..))))
+        } else {
+            None
+        };
+        if is_vertex {
+            mesh.positions.reserve(cap(element.count));
+        }
+        for record in 0..element.count {
+            let truncated = || {
+                err(format!(
+                    "PLY is truncated or corrupt ({} {record} of {} is incomplete)",
+                    element.name, element.count
+                ))
+            };
+            values.clear();
+            let mut polygon: Vec<u32> = Vec::new();
+            for (pi, prop) in element.properties.iter().enumerate() {
+                match prop {
+                    Property::Scalar(_, ty) => values.push(body.next(*ty).ok_or_else(truncated)?),
+                    Property::List(_, count_ty, item_ty) => {
+                        values.push(f64::NAN);
+                        let n = body.next(*count_ty).ok_or_else(truncated)?;
+                        if !(n >= 0.0 && n.fract() == 0.0) {
+                            return Err(truncated());
+                        }
+                        for _ in 0..n as usize {
+                            let v = body.next(*item_ty).ok_or_else(truncated)?;
+                            if Some(pi) == face_list {
+                                if !(v >= 0.0 && v.fract() == 0.0 && v < vertex.count as f64) {
+                                    return Err(err(format!(
+                                        "PLY face {record} refers to vertex {v}, but there are {} vertices",
+                                        vertex.count
+                                    )));
+                                }
+                                polygon.push(v as u32);
+                            }
+                        }
+                    }
+                }
+            }
+            if is_vertex {
+                mesh.positions.push([values[ix], values[iy], values[iz]]);
+                if let Some([a, b, c]) = nxyz {
+                    mesh.normals.push([values[a], values[b], values[c]]);
+                }
+            } else if is_face && polygon.len() >= 3 {
+                for k in 1..polygon.len() - 1 {
+                    mesh.triangles
+                        .push([polygon[0], polygon[k], polygon[k + 1]]);
+                }
+            }
+        }
+    }
+    Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_util::temp_dir;
+
+    fn sample_mesh() -> TriMesh {
+        TriMesh {
+            positions: vec![
+                [0.0, 0.0, 1.0],
+                [1.5, 0.0, 1.25],
+                [0.0, -2.0, 0.1],
+                [1.0, 1.0, 1.0 / 3.0],
+            ],
+            normals: vec![[0.0, 0.0, -1.0]; 4],
+            triangles: vec![[0, 1, 2], [1, 3, 2]],
+        }
+    }
+
+    #[test]
+    fn ply_round_trip() {
+        let dir = temp_dir("ply");
+        let path = dir.join("mesh.ply");
+        let mesh = sample_mesh();
+        write_ply(&path, &mesh).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(text.starts_with("ply\nformat binary_little_endian 1.0\ncomment "));
+        assert!(text.contains("element vertex 4\nproperty float x\n"));
+        assert!(text.contains("property float nz\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n"));
+        let back = read_ply(&path).unwrap();
+        let f32s = |v: &Vec<[f64; 3]>| -> Vec<[f64; 3]> {
+            v.iter().map(|p| p.map(|c| c as f32 as f64)).collect()
+        };
+        assert_eq!(back.positions, f32s(&mesh.positions));
+        assert_eq!(back.normals, f32s(&mesh.normals));
+        assert_eq!(back.triangles, mesh.triangles);
+        // Without normals.
+        let bare = TriMesh {
+            normals: vec![],
+            ..mesh.clone()
+        };
+        write_ply(&path, &bare).unwrap();
+        let back = read_ply(&path).unwrap();
+        assert!(back.normals.is_empty());
+        assert_eq!(back.triangles, mesh.triangles);
+        // Truncated.
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 5]).unwrap();
+        let e = read_ply(&path).unwrap_err().to_string();
+        assert!(
+            e.starts_with("PLY is truncated or corrupt (face 1 of 2"),
+            "{e}"
+        );
+        assert!(e.ends_with(&path.display().to_string()));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn ascii_ply_with_quads_and_doubles() {
+        let dir = temp_dir("ply-ascii");
+        let path = dir.join("quad.ply");
+        std::fs::write(
+            &path,
+            "ply\r\nformat ascii 1.0\r\ncomment hi\r\nelement vertex 4\r\nproperty double x\r\nproperty double y\r\n\
+             property double z\r\nproperty uchar red\r\nelement face 1\r\nproperty list uchar uint vertex_index\r\n\
+             end_header\r\n0 0 0 255\r\n1 0 0 1\r\n1 1 0 2\r\n0 1 0.5 3\r\n4 0 1 2 3\r\n",
+        )
+        .unwrap();
+        let m = read_ply(&path).unwrap();
+        assert_eq!(m.positions[3], [0.0, 1.0, 0.5]);
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        std::fs::write(
+            &path,
+            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n",
+        )
+        .unwrap();
+        let e = read_ply(&path).unwrap_err().to_string();
+        assert!(e.starts_with("PLY vertices lack x, y, z"), "{e}");
+        std::fs::write(&path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n3 0 0 7\n").unwrap();
+        let e = read_ply(&path).unwrap_err().to_string();
+        assert!(e.contains("refers to vertex 7"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn obj_lines() {
+        let dir = temp_dir("obj");
+        let path = dir.join("mesh.obj");
+        write_obj(&path, &sample_mesh()).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let count = |p: &str| text.lines().filter(|l| l.starts_with(p)).count();
+        assert_eq!((count("v "), count("vn "), count("f ")), (4, 4, 2));
+        assert!(text.contains("\nf 2//2 4//4 3//3\n"));
+        assert!(text.contains("\nv 1.5 0 1.25\n"));
+        let bad = TriMesh {
+            triangles: vec![[0, 1, 9]],
+            ..sample_mesh()
+        };
+        assert!(write_obj(&path, &bad).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,376 @@
+//! NumPy `.npy` / `.npz` arrays: reading float arrays, writing float32 arrays.
+
+use std::io::{Read, Write};
+use std::path::Path;
+
+use npyz::{DType, NpyFile, Order, TypeChar};
+use relief_geom::{Grid, NormalMap};
+
+use crate::atomic::write_atomic;
+use crate::error::no_panic;
+use crate::IoError;
+
+/// A float array read from a NumPy file, converted to f64 in C order.
+#[derive(Debug)]
+pub(crate) struct FloatArray {
+    /// The shape as stored.
+    pub shape: Vec<usize>,
+    /// The values, C (row-major) order.
+    pub data: Vec<f64>,
+}
+
+pub(crate) fn npy_error(path: &Path, problem: String) -> IoError {
+    IoError::Npy {
+        problem,
+        path: path.to_path_buf(),
+    }
+}
+
+/// `(512, 612, 3)`-style text of a shape.
+pub(crate) fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [one] => format!("({one},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// Converts Fortran-order data to C order.
+fn fortran_to_c(shape: &[usize], data: Vec<f64>) -> Vec<f64> {
+    if shape.len() < 2 {
+        return data;
+    }
+    let n = data.len();
+    let mut out = vec![0.0; n];
+    let mut index = vec![0usize; shape.len()];
+    // Fortran strides: first axis fastest.
+    let mut strides = vec![1usize; shape.len()];
+    for k in 1..shape.len() {
+        strides[k] = strides[k - 1] * shape[k - 1];
+    }
+    for slot in out.iter_mut() {
+        let src: usize = index.iter().zip(&strides).map(|(i, s)| i * s).sum();
+        *slot = data[src];
+        // Advance the C-order multi-index: last axis fastest.
+        for k in (0..shape.len()).rev() {
+            index[k] += 1;
+            if index[k] < shape[k] {
+                break;
+            }
+            index[k] = 0;
+        }
+    }
+    out
+}
+
+/// Reads one float32/float64 array from an opened `.npy` stream. `available`
+/// is the number of data bytes present, when known, to reject truncated files
+/// before allocating.
+fn read_float_array<R: Read>(
+    npy: NpyFile<R>,
+    available: Option<usize>,
+    what: &str,
+    path: &Path,
+) -> Result<FloatArray, IoError> {
+    let header = npy.header().clone();
+    let shape: Vec<usize> = header
+        .shape()
+        .iter()
+        .map(|&d| usize::try_from(d).unwrap_or(usize::MAX))
+        .collect();
+    let dtype_text = match header.dtype() {
+        DType::Plain(t) => t.to_string(),
+        other => other.descr(),
+    };
+    let size = match header.dtype() {
+        DType::Plain(t) if t.type_char() == TypeChar::Float && matches!(t.size_field(), 4 | 8) => {
+            t.size_field() as usize
+        }
+        _ => {
+            return Err(npy_error(
+                path,
+                format!(
+                    "NumPy {what} has dtype {dtype_text} (shape {}); it must be float32 or float64",
+                    shape_text(&shape)
+                ),
+            ))
+        }
+    };
+    let count = shape
+        .iter()
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .filter(|n| n.checked_mul(size).is_some())
+        .ok_or_else(|| {
+            npy_error(
+                path,
+                format!(
+                    "NumPy {what} has an impossible shape {}",
+                    shape_text(&shape)
+                ),
+            )
+        })?;
+    if let Some(bytes) = available {
+        if bytes < count * size {
+            return Err(npy_error(
+                path,
+                format!(
+                    "NumPy file is truncated ({what} of shape {} needs {} bytes of data, found {bytes})",
+                    shape_text(&shape),
+                    count * size
+                ),
+            ));
+        }
+    }
+    let truncated = |e: std::io::Error| {
+        npy_error(
+            path,
+            format!(
+                "NumPy file is truncated or corrupt ({what} of shape {}: {e})",
+                shape_text(&shape)
+            ),
+        )
+    };
+    let data: Vec<f64> = if size == 4 {
+        let v: Vec<f32> = npy.into_vec().map_err(truncated)?;
+        v.into_iter().map(f64::from).collect()
+    } else {
+        npy.into_vec().map_err(truncated)?
+    };
+    if data.len() != count {
+        return Err(npy_error(
+            path,
+            format!(
+                "NumPy file is truncated ({what} of shape {} holds {} values)",
+                shape_text(&shape),
+                data.len()
+            ),
+        ));
+    }
+    let data = match header.order() {
+        Order::C => data,
+        Order::Fortran => fortran_to_c(&shape, data),
+    };
+    Ok(FloatArray { shape, data })
+}
+
+/// Reads a float32/float64 array from the bytes of a `.npy` file.
+pub(crate) fn read_npy_bytes(bytes: &[u8], path: &Path) -> Result<FloatArray, IoError> {
+    no_panic(
+        || {
+            let npy = NpyFile::new(bytes).map_err(|e| {
+                npy_error(path, format!("NumPy header is missing or corrupt ({e})"))
+            })?;
+            let header = npy.header().clone();
+            let rest: &[u8] = npy.into_inner();
+            let available = rest.len();
+            read_float_array(
+                NpyFile::with_header(header, rest),
+                Some(available),
+                "array",
+                path,
+            )
+        },
+        |msg| {
+            npy_error(
+                path,
+                format!("NumPy file is corrupt (decoder failed: {msg})"),
+            )
+        },
+    )
+}
+
+/// Reads an array from the bytes of a `.npz` archive: the first of `preferred`
+/// present, else the only array. Returns the array's name too.
+pub(crate) fn read_npz_bytes(
+    bytes: Vec<u8>,
+    preferred: &[&str],
+    path: &Path,
+) -> Result<(String, FloatArray), IoError> {
+    no_panic(
+        || {
+            let mut archive =
+                npyz::npz::NpzArchive::new(std::io::Cursor::new(bytes)).map_err(|e| {
+                    npy_error(
+                        path,
+                        format!("NumPy archive (.npz) is truncated or corrupt ({e})"),
+                    )
+                })?;
+            let names: Vec<String> = archive.array_names().map(str::to_string).collect();
+            let chosen = preferred
+                .iter()
+                .find(|p| names.iter().any(|n| n == *p))
+                .map(|p| p.to_string())
+                .or_else(|| (names.len() == 1).then(|| names[0].clone()));
+            let Some(name) = chosen else {
+                let wanted = preferred.join(" or ");
+                return Err(npy_error(
+                    path,
+                    format!(
+                        "NumPy archive has no array named {wanted} and holds {} arrays ({})",
+                        names.len(),
+                        names.join(", ")
+                    ),
+                ));
+            };
+            let npy = archive
+                .by_name(&name)
+                .map_err(|e| {
+                    npy_error(
+                        path,
+                        format!("NumPy archive array {name} is truncated or corrupt ({e})"),
+                    )
+                })?
+                .ok_or_else(|| npy_error(path, format!("NumPy archive array {name} is missing")))?;
+            let array = read_float_array(npy, None, &format!("array {name}"), path)?;
+            Ok((name, array))
+        },
+        |msg| {
+            npy_error(
+                path,
+                format!("NumPy archive is corrupt (decoder failed: {msg})"),
+            )
+        },
+    )
+}
+
+/// The bytes of a version 1.0 `.npy` header for a little-endian float32
+/// C-order array of `shape`.
+fn npy_header_f32(shape: &[usize]) -> Vec<u8> {
+    let dict = format!(
+        "{{'descr': '<f4', 'fortran_order': False, 'shape': {}, }}",
+        shape_text(shape)
+    );
+    // magic (6) + version (2) + length (2) + dict + padding + '\n', a multiple of 64.
+    let unpadded = 10 + dict.len() + 1;
+    let total = unpadded.div_ceil(64) * 64;
+    let mut header = Vec::with_capacity(total);
+    header.extend_from_slice(b"\x93NUMPY\x01\x00");
+    header.extend_from_slice(&((total - 10) as u16).to_le_bytes());
+    header.extend_from_slice(dict.as_bytes());
+    header.resize(total - 1, b' ');
+    header.push(b'\n');
+    header
+}
+
+fn write_npy_f32_values(
+    path: &Path,
+    shape: &[usize],
+    values: impl Iterator<Item = f64>,
+) -> Result<(), IoError> {
+    let header = npy_header_f32(shape);
+    write_atomic(path, |w| {
+        w.write_all(&header)?;
+        for v in values {
+            w.write_all(&(v as f32).to_le_bytes())?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes a grid as an `H x W` little-endian float32 `.npy` array (C order, NaN
+/// kept), readable by `numpy.load`. Atomic.
+pub fn write_npy_f32(path: &Path, grid: &Grid<f64>) -> Result<(), IoError> {
+    write_npy_f32_values(
+        path,
+        &[grid.height(), grid.width()],
+        grid.as_slice().iter().copied(),
+    )
+}
+
+/// Writes a normal map as an `H x W x 3` little-endian float32 `.npy` array
+/// (camera-frame components as in memory, C order, NaN kept). Atomic.
+pub fn write_npy_normals_f32(path: &Path, normals: &NormalMap) -> Result<(), IoError> {
+    write_npy_f32_values(
+        path,
+        &[normals.height(), normals.width(), 3],
+        normals.as_slice().iter().flat_map(|n| n.iter().copied()),
+    )
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::test_util::temp_dir;
+
+    /// Bytes of a `.npy` file with a given descr, order and shape and raw data.
+    pub(crate) fn npy_bytes(descr: &str, fortran: bool, shape: &[usize], data: &[u8]) -> Vec<u8> {
+        let dict = format!(
+            "{{'descr': '{descr}', 'fortran_order': {}, 'shape': {}, }}",
+            if fortran { "True" } else { "False" },
+            shape_text(shape)
+        );
+        let total = (10 + dict.len() + 1).div_ceil(64) * 64;
+        let mut out = b"\x93NUMPY\x01\x00".to_vec();
+        out.extend_from_slice(&((total - 10) as u16).to_le_bytes());
+        out.extend_from_slice(dict.as_bytes());
+        out.resize(total - 1, b' ');
+        out.push(b'\n');
+        out.extend_from_slice(data);
+        out
+    }
+
+    #[test]
+    fn header_is_aligned_and_parsable() {
+        let h = npy_header_f32(&[512, 612]);
+        assert_eq!(h.len() % 64, 0);
+        let text = String::from_utf8_lossy(&h[10..]);
+        assert!(text.starts_with("{'descr': '<f4', 'fortran_order': False, 'shape': (512, 612), }"));
+        assert!(text.ends_with('\n'));
+    }
+
+    #[test]
+    fn write_then_read_f32_grid() {
+        let dir = temp_dir("npy-write");
+        let path = dir.join("d.npy");
+        let g = Grid::from_vec(3, 2, vec![1.0, f64::NAN, -2.5, 0.1, 1e10, 7.0]).unwrap();
+        write_npy_f32(&path, &g).unwrap();
+        let a = read_npy_bytes(&std::fs::read(&path).unwrap(), &path).unwrap();
+        assert_eq!(a.shape, vec![2, 3]);
+        for (x, y) in a.data.iter().zip(g.as_slice()) {
+            assert!((x.is_nan() && y.is_nan()) || *x == (*y as f32) as f64);
+        }
+        let n = Grid::filled(2, 1, [0.5, -0.25, 1.0]);
+        write_npy_normals_f32(&path, &n).unwrap();
+        let a = read_npy_bytes(&std::fs::read(&path).unwrap(), &path).unwrap();
+        assert_eq!(a.shape, vec![1, 2, 3]);
+        assert_eq!(a.data, vec![0.5, -0.25, 1.0, 0.5, -0.25, 1.0]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn fortran_order_is_transposed() {
+        // C-order array [[1, 2, 3], [4, 5, 6]] stored in Fortran order.
+        let vals: Vec<u8> = [1.0f64, 4.0, 2.0, 5.0, 3.0, 6.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let bytes = npy_bytes("<f8", true, &[2, 3], &vals);
+        let a = read_npy_bytes(&bytes, Path::new("f.npy")).unwrap();
+        assert_eq!(a.data, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    }
+
+    #[test]
+    fn truncated_and_wrong_dtype_error() {
+        let p = Path::new("bad.npy");
+        let bytes = npy_bytes("<f4", false, &[100, 100], &[0; 16]);
+        let err = read_npy_bytes(&bytes, p).unwrap_err().to_string();
+        assert!(err.starts_with("NumPy file is truncated"), "{err}");
+        assert!(err.ends_with("bad.npy"));
+        let bytes = npy_bytes("<i4", false, &[1, 1], &[0; 4]);
+        let err = read_npy_bytes(&bytes, p).unwrap_err().to_string();
+        assert!(
+            err.contains("dtype <i4") && err.contains("float32 or float64"),
+            "{err}"
+        );
+        let err = read_npy_bytes(b"\x93NUMPY garbage", p)
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("NumPy header"), "{err}");
+    }
+}
