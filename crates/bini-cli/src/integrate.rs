@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use relief_bini::{BiniOutput, BiniParams, DepthPrior, Solver};
@@ -275,7 +275,7 @@ impl IntegrateArgs {
                 ));
             },
         )
-        .with_context(|| format!("integrating {}", self.normals.display()))?;
+        .map_err(|e| self.explain(e))?;
         bar.finish_and_clear();
 
         let t_mesh = Instant::now();
@@ -303,6 +303,22 @@ impl IntegrateArgs {
         staging.write_report(&report)?;
         staging.commit()?;
         Ok(report)
+    }
+
+    /// One line naming the problem and, last, the file it comes from.
+    fn explain(&self, e: relief_bini::BiniError) -> anyhow::Error {
+        use relief_bini::BiniError as E;
+        let normals = self.normals.display();
+        match (&e, &self.mask) {
+            (E::EmptyMask | E::OnlyIsolatedPixels(_), Some(mask)) => {
+                anyhow::anyhow!("{e}: {}", mask.display())
+            }
+            (E::EmptyMask | E::OnlyIsolatedPixels(_), None) => {
+                anyhow::anyhow!("{e} (mask taken from the unit-length normals): {normals}")
+            }
+            (E::NoValidNormals { .. }, _) => anyhow::anyhow!("{e}: {normals}"),
+            _ => anyhow::anyhow!("{e}"),
+        }
     }
 
     fn mesh(&self, out: &BiniOutput, projection: &Projection) -> TriMesh {

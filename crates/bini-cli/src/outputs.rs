@@ -125,6 +125,14 @@ impl Staging {
         }
         self.committed = true;
         let _ = std::fs::remove_dir(&self.stage);
+        // A mesh.obj from an earlier run with --obj would no longer match.
+        if !self.written.contains(&OBJ_FILE) {
+            let stale = self.out.join(OBJ_FILE);
+            if stale.is_file() {
+                std::fs::remove_file(&stale)
+                    .with_context(|| format!("cannot remove stale output {}", stale.display()))?;
+            }
+        }
         Ok(())
     }
 }

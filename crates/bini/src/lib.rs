@@ -41,6 +41,7 @@
 //! (isolated); their depth is NaN and [`BiniInfo`] counts them. Grazing
 //! normals are counted and kept by default (see [`BiniParams::min_facing_cos`]).
 
+mod amg;
 mod exact;
 mod params;
 mod pcg;
@@ -264,7 +265,7 @@ pub fn integrate_with_progress(
     let mut work = pcg::CgWork::new(n);
     let threads = solver_threads(params.threads, n);
     let mut exact_solver = match params.solver {
-        Solver::Exact => Some(exact::ExactSolver::new(&problem)),
+        Solver::Exact => Some(exact::ExactSolver::new(&problem, normals.width())),
         Solver::Reference => None,
     };
 

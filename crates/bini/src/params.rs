@@ -23,10 +23,12 @@ pub enum Solver {
     /// solve is part of what the reference computes.
     #[default]
     Reference,
-    /// Each IRLS step's system solved to a relative residual of 1e-10 by CG
-    /// preconditioned with an aggregation multigrid V-cycle: the exact IRLS
-    /// trajectory of the BiNI energy, a different (lower-energy) answer than
-    /// the reference's.
+    /// Each IRLS step's system solved to a relative residual of 1e-8 by CG
+    /// preconditioned with an algebraic multigrid cycle that aggregates along
+    /// strong couplings (so it does not glue the two sides of a detected
+    /// discontinuity): the IRLS trajectory of the BiNI energy with (nearly)
+    /// exact inner solves. A different answer than the reference's, reaching a
+    /// lower energy.
     Exact,
 }
 

@@ -64,24 +64,20 @@ impl Problem {
     /// works with the OpenGL components R = x, G = -y, B = -z (exact negations).
     pub fn new(normals: &NormalMap, mask: &Mask, projection: &Projection) -> Self {
         let (w, h) = normals.size();
-        let mut index = vec![NONE; w * h];
-        let mut pixel = Vec::new();
-        for (p, &inside) in mask.as_slice().iter().enumerate() {
-            if inside {
-                index[p] = pixel.len() as u32 + 1;
-                pixel.push(p as u32);
-            }
-        }
-        let n = pixel.len();
+        let GridGraph {
+            n,
+            pixel,
+            up,
+            down,
+            left,
+            right,
+            segments,
+        } = GridGraph::new(w, h, mask.as_slice());
         let guarded = |v: f64| {
             let mut a = vec![0.0; n + 2];
             a[0] = v;
             a
         };
-        let mut up = vec![NONE; n + 2];
-        let mut down = vec![NONE; n + 2];
-        let mut left = vec![NONE; n + 2];
-        let mut right = vec![NONE; n + 2];
         let mut nz_v = guarded(0.0);
         let mut nz_h = guarded(0.0);
         let mut b_v = guarded(0.0);
@@ -90,18 +86,6 @@ impl Problem {
             let i = k + 1;
             let p = p as usize;
             let (col, row) = (p % w, p / w);
-            if row > 0 {
-                up[i] = index[p - w];
-            }
-            if row + 1 < h {
-                down[i] = index[p + w];
-            }
-            if col > 0 {
-                left[i] = index[p - 1];
-            }
-            if col + 1 < w {
-                right[i] = index[p + 1];
-            }
             let n_cam = normals.as_slice()[p];
             let (r, g, b) = (n_cam[0], -n_cam[1], -n_cam[2]);
             b_v[i] = -g;
@@ -119,7 +103,6 @@ impl Problem {
                 }
             }
         }
-        let segments = build_segments(n, &up, &down, &right);
         Self {
             n,
             pixel,
@@ -202,7 +185,7 @@ pub(crate) fn energy(p: &Problem, d: &Differences, w_u: &[f64], w_v: &[f64]) -> 
     e
 }
 
-fn build_segments(n: usize, up: &[u32], down: &[u32], right: &[u32]) -> Vec<Segment> {
+pub(crate) fn build_segments(n: usize, up: &[u32], down: &[u32], right: &[u32]) -> Vec<Segment> {
     let mut segments = Vec::new();
     let mut i = 1usize;
     let offset_up = |i: usize| if up[i] == NONE { 0 } else { i as u32 - up[i] };
@@ -234,4 +217,61 @@ fn build_segments(n: usize, up: &[u32], down: &[u32], right: &[u32]) -> Vec<Segm
         i += 1;
     }
     segments
+}
+
+/// The 4-neighbour graph of the inside pixels of a `w x h` grid, unknowns in
+/// raster order (guarded layout), with the constant-offset segments.
+pub(crate) struct GridGraph {
+    pub n: usize,
+    pub pixel: Vec<u32>,
+    pub up: Vec<u32>,
+    pub down: Vec<u32>,
+    pub left: Vec<u32>,
+    pub right: Vec<u32>,
+    pub segments: Vec<Segment>,
+}
+
+impl GridGraph {
+    pub fn new(w: usize, h: usize, inside: &[bool]) -> Self {
+        let mut index = vec![NONE; w * h];
+        let mut pixel = Vec::new();
+        for (p, &is_in) in inside.iter().enumerate() {
+            if is_in {
+                index[p] = pixel.len() as u32 + 1;
+                pixel.push(p as u32);
+            }
+        }
+        let n = pixel.len();
+        let mut up = vec![NONE; n + 2];
+        let mut down = vec![NONE; n + 2];
+        let mut left = vec![NONE; n + 2];
+        let mut right = vec![NONE; n + 2];
+        for (k, &p) in pixel.iter().enumerate() {
+            let i = k + 1;
+            let p = p as usize;
+            let (col, row) = (p % w, p / w);
+            if row > 0 {
+                up[i] = index[p - w];
+            }
+            if row + 1 < h {
+                down[i] = index[p + w];
+            }
+            if col > 0 {
+                left[i] = index[p - 1];
+            }
+            if col + 1 < w {
+                right[i] = index[p + 1];
+            }
+        }
+        let segments = build_segments(n, &up, &down, &right);
+        Self {
+            n,
+            pixel,
+            up,
+            down,
+            left,
+            right,
+            segments,
+        }
+    }
 }

@@ -1,0 +1,278 @@
+//! The output-folder contract of `bini integrate`, on the sample shipped in
+//! `data/sample` (160 x 120, perspective, with GT depth): which files exist,
+//! what the report holds, that the depth files agree, that the mesh matches
+//! the depth and faces the camera, that reruns replace the files, and that an
+//! output folder colliding with an input is refused without touching it.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{bini, bini_ok, describe, finite_range, read_depth, sample, stdout_json, Scratch};
+use relief_geom::{dot3, NormalFrame};
+
+/// The files every run writes (outputs.rs of the CLI), plus `mesh.obj` with `--obj`.
+const CONTRACT: [&str; 9] = [
+    "depth.npy",
+    "depth.exr",
+    "mesh.ply",
+    "mesh.obj",
+    "weights_horizontal.png",
+    "weights_vertical.png",
+    "normals.png",
+    "depth.png",
+    "report.json",
+];
+
+/// Arguments integrating the sample (normal map, mask, K.txt, GT depth) into `out`.
+fn sample_args(out: &Path) -> Vec<PathBuf> {
+    vec![
+        "integrate".into(),
+        sample("normal_map.png"),
+        "--mask".into(),
+        sample("mask.png"),
+        "-K".into(),
+        sample("K.txt"),
+        "--gt-depth".into(),
+        sample("depth_gt.npy"),
+        "-o".into(),
+        out.to_path_buf(),
+    ]
+}
+
+fn with(mut args: Vec<PathBuf>, extra: &[&str]) -> Vec<PathBuf> {
+    args.extend(extra.iter().map(PathBuf::from));
+    args
+}
+
+/// Names in `dir` starting with '.' (staging folders, temporary files).
+fn hidden_entries(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect()
+}
+
+/// Sorted names of the entries of `dir`.
+fn entries(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn f64_at(report: &serde_json::Value, pointer: &str) -> f64 {
+    report
+        .pointer(pointer)
+        .and_then(serde_json::Value::as_f64)
+        .unwrap_or_else(|| panic!("report has no number at {pointer}: {report:#}"))
+}
+
+/// Every contract file exists, nothing hidden is left over, and the report
+/// (stdout and report.json, identical) holds the documented keys with values
+/// that fit the sample: its size and pixel count, one component, perspective,
+/// k = 2, a converged run whose energy is the last recorded one, a small MADE
+/// against the GT depth and a surface whose normals reproduce the input.
+#[test]
+fn sample_outputs_follow_the_contract() {
+    let scratch = Scratch::new("outputs");
+    let out = scratch.join("out");
+    let run = bini_ok(with(sample_args(&out), &["--obj", "--json", "-q"]));
+    let report = stdout_json(&run);
+
+    for name in CONTRACT {
+        assert!(out.join(name).is_file(), "missing output {name}");
+    }
+    assert_eq!(
+        hidden_entries(&out),
+        Vec::<String>::new(),
+        "leftover files in OUT"
+    );
+    let on_disk: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(
+        on_disk, report,
+        "report.json differs from the --json stdout"
+    );
+
+    let loaded =
+        relief_io::read_normal_map(&sample("normal_map.png"), NormalFrame::OpenGl, [false; 3])
+            .unwrap();
+    let (w, h) = loaded.normals.size();
+    let mask = relief_io::read_mask(&sample("mask.png"), Some((w, h))).unwrap();
+    assert_eq!(report["width"], w);
+    assert_eq!(report["height"], h);
+    assert_eq!(report["pixels"], mask.count());
+    assert_eq!(report["components"], 1);
+    assert_eq!(report["projection"], "perspective");
+    assert_eq!(f64_at(&report, "/k"), 2.0);
+    assert_eq!(report["converged"], true);
+    let iterations = report["iterations"].as_u64().expect("iterations");
+    assert!((1..=150).contains(&iterations), "iterations {iterations}");
+    let energies = report["energies"].as_array().expect("energies");
+    assert_eq!(energies.len() as u64, iterations);
+    let energy = f64_at(&report, "/energy");
+    assert!(energy.is_finite() && energy >= 0.0, "energy {energy}");
+    assert_eq!(energies.last().and_then(|e| e.as_f64()), Some(energy));
+    let total = f64_at(&report, "/seconds/total");
+    assert!(total > 0.0 && total < 60.0, "seconds.total {total}");
+
+    let gt = read_depth(&sample("depth_gt.npy"));
+    let (lo, hi) = finite_range(gt.as_slice());
+    let made = f64_at(&report, "/metrics/depth/made");
+    assert!(
+        made >= 0.0 && made < 1e-3 * (hi - lo),
+        "MADE {made} vs GT depth range {}",
+        hi - lo
+    );
+    let mean_deg = f64_at(&report, "/metrics/surface_vs_input_normals/mean_deg");
+    assert!((0.0..1.0).contains(&mean_deg), "normal MAE {mean_deg} deg");
+}
+
+/// depth.npy and depth.exr hold the same float32 values (NaN in the same
+/// places); mesh.ply has one vertex (with a normal) per finite depth pixel,
+/// the report's triangle count, and every face faces the camera; mesh.obj
+/// has the same vertices and faces.
+#[test]
+fn sample_depth_and_mesh_files_agree() {
+    let scratch = Scratch::new("outputs-mesh");
+    let out = scratch.join("out");
+    let report = stdout_json(&bini_ok(with(
+        sample_args(&out),
+        &["--obj", "--json", "-q"],
+    )));
+
+    let npy = read_depth(&out.join("depth.npy"));
+    let exr = read_depth(&out.join("depth.exr"));
+    assert_eq!(npy.size(), exr.size());
+    assert_eq!(npy.size(), (160, 120));
+    let mut finite = 0;
+    for (i, (a, b)) in npy.as_slice().iter().zip(exr.as_slice()).enumerate() {
+        assert_eq!(a.is_finite(), b.is_finite(), "pixel {i}: npy {a}, exr {b}");
+        if a.is_finite() {
+            assert_eq!(*a as f32, *b as f32, "pixel {i}");
+            assert!(
+                *a > 0.0,
+                "perspective depth must be positive, pixel {i}: {a}"
+            );
+            finite += 1;
+        }
+    }
+    assert_eq!(report["pixels"], finite);
+
+    let mesh = relief_io::read_ply(&out.join("mesh.ply")).unwrap();
+    assert_eq!(
+        mesh.vertex_count(),
+        finite,
+        "one vertex per finite depth pixel"
+    );
+    assert_eq!(mesh.normals.len(), finite, "one vertex normal per vertex");
+    assert_eq!(report["mesh"]["vertices"], finite);
+    assert_eq!(report["mesh"]["triangles"], mesh.triangle_count());
+    assert!(
+        mesh.triangle_count() > finite,
+        "a grid mesh has ~2 triangles per pixel"
+    );
+    for t in 0..mesh.triangle_count() {
+        let [a, b, c] = mesh.triangles[t].map(|i| mesh.positions[i as usize]);
+        let centroid = [0, 1, 2].map(|k| (a[k] + b[k] + c[k]) / 3.0);
+        let toward_camera = centroid.map(|v| -v);
+        let facing = dot3(mesh.face_normal(t), toward_camera);
+        assert!(
+            facing > 0.0,
+            "triangle {t} faces away from the camera ({facing})"
+        );
+    }
+    for (i, n) in mesh.normals.iter().enumerate() {
+        let p = mesh.positions[i];
+        assert!(
+            dot3(*n, p.map(|v| -v)) > 0.0,
+            "vertex normal {i} faces away"
+        );
+    }
+
+    let obj = std::fs::read_to_string(out.join("mesh.obj")).unwrap();
+    let count = |prefix: &str| obj.lines().filter(|l| l.starts_with(prefix)).count();
+    assert_eq!(count("v "), finite, "mesh.obj vertices");
+    assert_eq!(count("vn "), finite, "mesh.obj normals");
+    assert_eq!(count("f "), mesh.triangle_count(), "mesh.obj faces");
+}
+
+/// Without --json, stdout is exactly one line, the summary starting "bini:"
+/// (the progress bar, if any, is not on stdout).
+#[test]
+fn summary_is_one_line_on_stdout() {
+    let scratch = Scratch::new("outputs-summary");
+    let run = bini_ok(sample_args(&scratch.join("out")));
+    let stdout = String::from_utf8(run.stdout.clone()).unwrap();
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 1, "stdout: {stdout:?}");
+    assert!(lines[0].starts_with("bini:"), "stdout: {stdout:?}");
+    assert!(stdout.ends_with('\n'), "{}", describe(&run));
+}
+
+/// A second run into the same OUT replaces every file: outputs damaged after
+/// the first run come back whole and equal to the first run's (the result
+/// does not depend on anything but the inputs).
+#[test]
+fn rerun_replaces_outputs() {
+    let scratch = Scratch::new("outputs-rerun");
+    let out = scratch.join("out");
+    let args = with(sample_args(&out), &["--json", "-q"]);
+    let first = stdout_json(&bini_ok(&args));
+    let depth_first = std::fs::read(out.join("depth.npy")).unwrap();
+    for name in ["depth.npy", "depth.exr", "mesh.ply", "report.json"] {
+        std::fs::write(out.join(name), b"damaged").unwrap();
+    }
+    let second = stdout_json(&bini_ok(&args));
+    assert_eq!(first["iterations"], second["iterations"]);
+    assert_eq!(first["energy"], second["energy"]);
+    assert_eq!(std::fs::read(out.join("depth.npy")).unwrap(), depth_first);
+    read_depth(&out.join("depth.exr"));
+    relief_io::read_ply(&out.join("mesh.ply")).unwrap();
+    let on_disk: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(on_disk, second);
+    assert_eq!(hidden_entries(&out), Vec::<String>::new());
+}
+
+/// An OUT that is the input's folder, where an output name (`normals.png`)
+/// is the normal map's, is refused: non-zero exit, the input byte-identical
+/// and nothing added to the folder.
+#[test]
+fn output_colliding_with_input_is_refused() {
+    let scratch = Scratch::new("outputs-collide");
+    let dir = scratch.path();
+    for (from, to) in [
+        ("normal_map.png", "normals.png"),
+        ("mask.png", "mask.png"),
+        ("K.txt", "K.txt"),
+    ] {
+        std::fs::copy(sample(from), dir.join(to)).unwrap();
+    }
+    let before = std::fs::read(dir.join("normals.png")).unwrap();
+    let listing = entries(dir);
+    let run = bini([
+        "integrate".as_ref(),
+        dir.join("normals.png").as_os_str(),
+        "--mask".as_ref(),
+        dir.join("mask.png").as_os_str(),
+        "-K".as_ref(),
+        dir.join("K.txt").as_os_str(),
+        "-o".as_ref(),
+        dir.as_os_str(),
+        "-q".as_ref(),
+    ]);
+    assert!(
+        !run.status.success(),
+        "collision accepted: {}",
+        describe(&run)
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("normals.png"), "stderr: {stderr}");
+    assert_eq!(std::fs::read(dir.join("normals.png")).unwrap(), before);
+    assert_eq!(entries(dir), listing, "the folder changed");
+}

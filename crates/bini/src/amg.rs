@@ -1,0 +1,559 @@
+//! An algebraic multigrid preconditioner for the BiNI normal equations.
+//!
+//! The system matrix `A'WA` is a weighted graph Laplacian on the 4-neighbour
+//! pixel graph (plus a diagonal from a depth prior). Across a detected depth
+//! discontinuity the bilateral weights make the couplings nearly vanish, so
+//! fixed geometric 2 x 2 blocks would glue the two sides together on coarse
+//! levels and ruin convergence. Instead each level aggregates unknowns along
+//! *strong* couplings only (a coupling is strong when it is at least
+//! [`STRENGTH`] times the node's largest one), greedily, as in smoothed
+//! aggregation AMG; the Galerkin operator `P' A P` of the piecewise-constant
+//! prolongation is formed per IRLS step (aggregates follow the weights).
+//!
+//! The fine level keeps the matrix-free stencil and is smoothed by red-black
+//! Gauss-Seidel (red then black before the coarse correction, black then red
+//! after); coarse levels are CSR matrices smoothed by forward/backward
+//! Gauss-Seidel; the coarsest is solved by a dense semi-definite Cholesky. The
+//! V-cycle is therefore symmetric and serves as a CG preconditioner.
+
+use crate::problem::{Problem, Segment, NONE};
+use crate::stencil::Stencil;
+
+/// Relative strength below which a coupling is ignored by aggregation.
+const STRENGTH: f64 = 0.25;
+/// Stop coarsening at this many unknowns (solved densely).
+const COARSEST_MAX: usize = 150;
+/// Over-correction of the piecewise-constant coarse correction (a standard
+/// remedy for plain aggregation, whose coarse spaces are too smooth); chosen by
+/// measurement on the BiNI examples (1.0 to 1.9 tried).
+const COARSE_SCALE: f64 = 1.6;
+const UNSET: u32 = u32::MAX;
+/// Coarse levels (from the first) that get two cycles (a W-cycle); deeper
+/// ones get one. Measured on Fig5_plant: the W-cycle halves CG iterations.
+const W_LEVELS: usize = 3;
+
+/// A coarse level: symmetric CSR without the diagonal, plus the diagonal.
+struct Csr {
+    n: usize,
+    ptr: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+    diag: Vec<f64>,
+    inv_diag: Vec<f64>,
+    /// Aggregate (on the next level) of each unknown; empty on the coarsest.
+    agg: Vec<u32>,
+    x: Vec<f64>,
+    b: Vec<f64>,
+    r: Vec<f64>,
+    saved: Vec<f64>,
+    saved_b: Vec<f64>,
+}
+
+pub(crate) struct Amg {
+    colour: Vec<u8>,
+    fine_inv_diag: Vec<f64>,
+    fine_x: Vec<f64>,
+    fine_b: Vec<f64>,
+    fine_r: Vec<f64>,
+    /// Aggregate (0-based, level 1) of each fine unknown (guarded index).
+    fine_agg: Vec<u32>,
+    coarse: Vec<Csr>,
+    dense: DenseSemidefinite,
+    /// Unknowns per level, for reports.
+    pub sizes: Vec<usize>,
+}
+
+impl Amg {
+    pub fn new(p: &Problem, width: usize) -> Self {
+        let colour = p
+            .segments
+            .iter()
+            .map(|s| {
+                let px = p.pixel[s.start as usize - 1] as usize;
+                ((px % width + px / width) % 2) as u8
+            })
+            .collect();
+        let n = p.n;
+        Self {
+            colour,
+            fine_inv_diag: vec![0.0; n + 2],
+            fine_x: vec![0.0; n + 2],
+            fine_b: vec![0.0; n + 2],
+            fine_r: vec![0.0; n + 2],
+            fine_agg: vec![UNSET; n + 2],
+            coarse: Vec::new(),
+            dense: DenseSemidefinite::new(0),
+            sizes: Vec::new(),
+        }
+    }
+
+    /// Rebuilds the hierarchy for the current fine stencil.
+    pub fn refill(&mut self, p: &Problem, a: &Stencil) {
+        let n = p.n;
+        for i in 1..=n {
+            let d = a.diag[i];
+            self.fine_inv_diag[i] = if d > 0.0 { 1.0 / d } else { 0.0 };
+        }
+        self.sizes = vec![n];
+        self.coarse.clear();
+        // Fine-level neighbours with their (negated, positive) couplings.
+        let neighbours = |i: usize, f: &mut dyn FnMut(usize, f64)| {
+            for (j, c) in [
+                (p.right[i], a.right[i]),
+                (p.left[i], a.right[i - 1]),
+                (p.down[i], a.down[i]),
+                (
+                    p.up[i],
+                    if p.up[i] == NONE {
+                        0.0
+                    } else {
+                        a.down[p.up[i] as usize]
+                    },
+                ),
+            ] {
+                if j != NONE {
+                    f(j as usize - 1, c);
+                }
+            }
+        };
+        if n <= COARSEST_MAX {
+            self.fine_agg.fill(UNSET);
+            self.dense = DenseSemidefinite::new(n);
+            let diag: Vec<f64> = a.diag[1..=n].to_vec();
+            self.dense
+                .factor_from(n, &diag, |i, f| neighbours(i + 1, f));
+            return;
+        }
+        let diag0: Vec<f64> = a.diag[1..=n].to_vec();
+        let (agg, nc) = aggregate(n, |i, f| neighbours(i + 1, f));
+        self.fine_agg[1..=n].copy_from_slice(&agg);
+        let mut level = galerkin(n, &diag0, &agg, nc, |i, f| neighbours(i + 1, f));
+        loop {
+            self.sizes.push(level.n);
+            if level.n <= COARSEST_MAX {
+                break;
+            }
+            let (agg, nc) = aggregate(level.n, |i, f| level.row(i, f));
+            if nc * 10 > level.n * 8 {
+                break;
+            }
+            let next = galerkin(level.n, &level.diag, &agg, nc, |i, f| level.row(i, f));
+            level.agg = agg;
+            self.coarse.push(level);
+            level = next;
+        }
+        let mut dense = DenseSemidefinite::new(level.n);
+        dense.factor_from(level.n, &level.diag, |i, f| level.row(i, f));
+        self.dense = dense;
+        self.coarse.push(level);
+    }
+
+    /// `z = M^-1 r`: one V-cycle from zero.
+    pub fn apply(&mut self, p: &Problem, a: &Stencil, r: &[f64], z: &mut [f64]) {
+        let n = p.n;
+        if self.coarse.is_empty() {
+            self.dense.solve(&r[1..=n], &mut z[1..=n]);
+            return;
+        }
+        self.fine_b.copy_from_slice(r);
+        let x = &mut self.fine_x;
+        x.fill(0.0);
+        rb_gauss_seidel(
+            &p.segments,
+            &self.colour,
+            a,
+            &self.fine_inv_diag,
+            &self.fine_b,
+            x,
+            false,
+        );
+        a.apply_dot(&p.segments, x, &mut self.fine_r[1..], 1);
+        let c = &mut self.coarse[0];
+        c.b.fill(0.0);
+        for i in 1..=n {
+            c.b[self.fine_agg[i] as usize] += self.fine_b[i] - self.fine_r[i];
+        }
+        solve_coarse(&mut self.coarse, &self.dense, 0);
+        let c = &self.coarse[0];
+        for i in 1..=n {
+            x[i] += COARSE_SCALE * c.x[self.fine_agg[i] as usize];
+        }
+        rb_gauss_seidel(
+            &p.segments,
+            &self.colour,
+            a,
+            &self.fine_inv_diag,
+            &self.fine_b,
+            x,
+            true,
+        );
+        z.copy_from_slice(x);
+    }
+}
+
+impl Csr {
+    #[inline]
+    fn row(&self, i: usize, f: &mut dyn FnMut(usize, f64)) {
+        for k in self.ptr[i]..self.ptr[i + 1] {
+            f(self.col[k] as usize, self.val[k]);
+        }
+    }
+
+    fn gauss_seidel(&mut self, backward: bool) {
+        let n = self.n;
+        let (ptr, col, val, b, inv, x) = (
+            &self.ptr,
+            &self.col,
+            &self.val,
+            &self.b,
+            &self.inv_diag,
+            &mut self.x,
+        );
+        assert!(ptr.len() == n + 1 && b.len() == n && inv.len() == n && x.len() == n);
+        assert!(col.len() == val.len() && ptr[n] == col.len());
+        assert!(col.iter().all(|&c| (c as usize) < n));
+        let step = |i: usize, x: &mut [f64]| {
+            // SAFETY: i < n, ptr is monotone up to col.len(), and every column
+            // index is < n (all asserted above).
+            unsafe {
+                let mut v = *b.get_unchecked(i);
+                for k in *ptr.get_unchecked(i)..*ptr.get_unchecked(i + 1) {
+                    v -= *val.get_unchecked(k) * *x.get_unchecked(*col.get_unchecked(k) as usize);
+                }
+                *x.get_unchecked_mut(i) = v * *inv.get_unchecked(i);
+            }
+        };
+        if backward {
+            for i in (0..n).rev() {
+                step(i, x);
+            }
+        } else {
+            for i in 0..n {
+                step(i, x);
+            }
+        }
+    }
+}
+
+/// Cycles on `levels[0..]` from zero: two (the second on the residual of the
+/// first, a W-cycle) on the first [`W_LEVELS`] coarse levels, one below.
+fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize) {
+    cycle(levels, dense, depth);
+    if depth < W_LEVELS && levels.len() > 1 {
+        let head = &mut levels[0];
+        head.saved.copy_from_slice(&head.x);
+        head.saved_b.copy_from_slice(&head.b);
+        for i in 0..head.n {
+            let mut v = head.b[i] - head.diag[i] * head.x[i];
+            for k in head.ptr[i]..head.ptr[i + 1] {
+                v -= head.val[k] * head.x[head.col[k] as usize];
+            }
+            head.r[i] = v;
+        }
+        std::mem::swap(&mut head.b, &mut head.r);
+        cycle(levels, dense, depth);
+        let head = &mut levels[0];
+        for i in 0..head.n {
+            head.x[i] += head.saved[i];
+        }
+        head.b.copy_from_slice(&head.saved_b);
+    }
+}
+
+/// V-cycle on coarse levels `levels[0..]`, from zero, right-hand side in `levels[0].b`.
+fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize) {
+    let (head, tail) = levels.split_first_mut().expect("a level");
+    if tail.is_empty() {
+        dense.solve(&head.b, &mut head.x);
+        return;
+    }
+    head.x.fill(0.0);
+    head.gauss_seidel(false);
+    for i in 0..head.n {
+        let mut v = head.b[i] - head.diag[i] * head.x[i];
+        for k in head.ptr[i]..head.ptr[i + 1] {
+            v -= head.val[k] * head.x[head.col[k] as usize];
+        }
+        head.r[i] = v;
+    }
+    let next = &mut tail[0];
+    next.b.fill(0.0);
+    for i in 0..head.n {
+        next.b[head.agg[i] as usize] += head.r[i];
+    }
+    solve_coarse(tail, dense, depth + 1);
+    let next = &tail[0];
+    for i in 0..head.n {
+        head.x[i] += COARSE_SCALE * next.x[head.agg[i] as usize];
+    }
+    head.gauss_seidel(true);
+}
+
+/// Greedy aggregation along strong couplings; returns the aggregate of each
+/// node and the number of aggregates.
+fn aggregate(n: usize, row: impl Fn(usize, &mut dyn FnMut(usize, f64))) -> (Vec<u32>, usize) {
+    let strength_of = |i: usize| {
+        let mut m = 0.0f64;
+        row(i, &mut |_, v| m = m.max(-v));
+        STRENGTH * m
+    };
+    let mut agg = vec![UNSET; n];
+    let mut count = 0u32;
+    let mut strong = Vec::with_capacity(8);
+    // Pass 1: a node whose strong neighbours are all free roots an aggregate.
+    for i in 0..n {
+        if agg[i] != UNSET {
+            continue;
+        }
+        let t = strength_of(i);
+        strong.clear();
+        let mut free = true;
+        row(i, &mut |j, v| {
+            if -v >= t && -v > 0.0 {
+                strong.push(j);
+                if agg[j] != UNSET {
+                    free = false;
+                }
+            }
+        });
+        if free && !strong.is_empty() {
+            agg[i] = count;
+            for &j in &strong {
+                agg[j] = count;
+            }
+            count += 1;
+        }
+    }
+    // Pass 2: join the strongest neighbouring aggregate of pass 1, else alone.
+    let pass1 = agg.clone();
+    for i in 0..n {
+        if agg[i] != UNSET {
+            continue;
+        }
+        let mut best = (0.0f64, UNSET);
+        row(i, &mut |j, v| {
+            if pass1[j] != UNSET && -v > best.0 {
+                best = (-v, pass1[j]);
+            }
+        });
+        if best.1 != UNSET {
+            agg[i] = best.1;
+        } else {
+            agg[i] = count;
+            count += 1;
+        }
+    }
+    (agg, count as usize)
+}
+
+/// `P' A P` for piecewise-constant `P` given by `agg`.
+fn galerkin(
+    n: usize,
+    diag: &[f64],
+    agg: &[u32],
+    nc: usize,
+    row: impl Fn(usize, &mut dyn FnMut(usize, f64)),
+) -> Csr {
+    // Members of each aggregate (counting sort).
+    let mut start = vec![0usize; nc + 1];
+    for &a in agg {
+        start[a as usize + 1] += 1;
+    }
+    for k in 0..nc {
+        start[k + 1] += start[k];
+    }
+    let mut members = vec![0u32; n];
+    let mut fill = start.clone();
+    for (i, &a) in agg.iter().enumerate() {
+        members[fill[a as usize]] = i as u32;
+        fill[a as usize] += 1;
+    }
+    let mut ptr = Vec::with_capacity(nc + 1);
+    ptr.push(0);
+    let mut col: Vec<u32> = Vec::new();
+    let mut val: Vec<f64> = Vec::new();
+    let mut cdiag = vec![0.0; nc];
+    let mut pos = vec![usize::MAX; nc];
+    for big in 0..nc {
+        let row_start = col.len();
+        for &i in &members[start[big]..start[big + 1]] {
+            let i = i as usize;
+            cdiag[big] += diag[i];
+            row(i, &mut |j, v| {
+                let bj = agg[j] as usize;
+                if bj == big {
+                    cdiag[big] += v;
+                } else if pos[bj] == usize::MAX || pos[bj] < row_start {
+                    pos[bj] = col.len();
+                    col.push(bj as u32);
+                    val.push(v);
+                } else {
+                    val[pos[bj]] += v;
+                }
+            });
+        }
+        ptr.push(col.len());
+    }
+    let inv_diag = cdiag
+        .iter()
+        .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
+        .collect();
+    Csr {
+        n: nc,
+        ptr,
+        col,
+        val,
+        diag: cdiag,
+        inv_diag,
+        agg: Vec::new(),
+        x: vec![0.0; nc],
+        b: vec![0.0; nc],
+        r: vec![0.0; nc],
+        saved: vec![0.0; nc],
+        saved_b: vec![0.0; nc],
+    }
+}
+
+/// One red-black Gauss-Seidel sweep on the fine stencil: red ((col + row)
+/// even) then black, or black then red when `backward`, so that pre- and
+/// post-smoothing are adjoint. Each half-sweep reads only the other colour.
+fn rb_gauss_seidel(
+    segs: &[Segment],
+    colour: &[u8],
+    a: &Stencil,
+    inv_diag: &[f64],
+    b: &[f64],
+    x: &mut [f64],
+    backward: bool,
+) {
+    let order: [u8; 2] = if backward { [1, 0] } else { [0, 1] };
+    for c in order {
+        for (s, &c0) in segs.iter().zip(colour) {
+            let first = usize::from(c0 != c);
+            match (s.up_offset, s.down_offset) {
+                (0, 0) => gs_run::<false, false>(s, first, a, inv_diag, b, x),
+                (_, 0) => gs_run::<true, false>(s, first, a, inv_diag, b, x),
+                (0, _) => gs_run::<false, true>(s, first, a, inv_diag, b, x),
+                _ => gs_run::<true, true>(s, first, a, inv_diag, b, x),
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn gs_run<const UP: bool, const DOWN: bool>(
+    s: &Segment,
+    first: usize,
+    a: &Stencil,
+    inv_diag: &[f64],
+    b: &[f64],
+    x: &mut [f64],
+) {
+    let (lo, hi) = (s.start as usize, s.end as usize);
+    let (ou, od) = (s.up_offset as usize, s.down_offset as usize);
+    // Bounds checked once per segment; the loop below stays in range.
+    assert!(lo >= 1 && hi < x.len() && (!DOWN || hi - 1 + od < x.len()) && (!UP || lo >= ou));
+    assert!(hi <= a.diag.len() && hi <= inv_diag.len() && hi <= b.len());
+    for i in (lo + first..hi).step_by(2) {
+        // SAFETY: lo - 1 ..= hi and the offset neighbours are in bounds (asserted).
+        unsafe {
+            let mut v = *b.get_unchecked(i)
+                - *a.right.get_unchecked(i) * *x.get_unchecked(i + 1)
+                - *a.right.get_unchecked(i - 1) * *x.get_unchecked(i - 1);
+            if DOWN {
+                v -= *a.down.get_unchecked(i) * *x.get_unchecked(i + od);
+            }
+            if UP {
+                v -= *a.down.get_unchecked(i - ou) * *x.get_unchecked(i - ou);
+            }
+            *x.get_unchecked_mut(i) = v * *inv_diag.get_unchecked(i);
+        }
+    }
+}
+
+/// Dense Cholesky of a positive semi-definite matrix: pivots that vanish
+/// (one per connected component of a Laplacian) pin their unknown to zero,
+/// which gives one particular solution of a consistent singular system.
+struct DenseSemidefinite {
+    n: usize,
+    l: Vec<f64>,
+    pinned: Vec<bool>,
+}
+
+impl DenseSemidefinite {
+    fn new(n: usize) -> Self {
+        Self {
+            n,
+            l: vec![0.0; n * n],
+            pinned: vec![false; n],
+        }
+    }
+
+    fn factor_from(
+        &mut self,
+        n: usize,
+        diag: &[f64],
+        row: impl Fn(usize, &mut dyn FnMut(usize, f64)),
+    ) {
+        debug_assert_eq!(n, self.n);
+        let m = &mut self.l;
+        m.fill(0.0);
+        let mut max_diag = 0.0f64;
+        for i in 0..n {
+            m[i * n + i] = diag[i];
+            max_diag = max_diag.max(diag[i]);
+            row(i, &mut |j, v| m[i * n + j] += v);
+        }
+        let eps = 1e-12 * max_diag.max(f64::MIN_POSITIVE);
+        for j in 0..n {
+            let mut d = m[j * n + j];
+            for k in 0..j {
+                d -= m[j * n + k] * m[j * n + k];
+            }
+            if d <= eps {
+                self.pinned[j] = true;
+                for i in j..n {
+                    m[i * n + j] = 0.0;
+                }
+                continue;
+            }
+            self.pinned[j] = false;
+            let d = d.sqrt();
+            m[j * n + j] = d;
+            for i in j + 1..n {
+                let mut s = m[i * n + j];
+                for k in 0..j {
+                    s -= m[i * n + k] * m[j * n + k];
+                }
+                m[i * n + j] = s / d;
+            }
+        }
+    }
+
+    /// Solves for `x` (both of length n, 0-based).
+    fn solve(&self, b: &[f64], x: &mut [f64]) {
+        let (n, m) = (self.n, &self.l);
+        for i in 0..n {
+            if self.pinned[i] {
+                x[i] = 0.0;
+                continue;
+            }
+            let mut s = b[i];
+            for k in 0..i {
+                s -= m[i * n + k] * x[k];
+            }
+            x[i] = s / m[i * n + i];
+        }
+        for i in (0..n).rev() {
+            if self.pinned[i] {
+                x[i] = 0.0;
+                continue;
+            }
+            let mut s = x[i];
+            for k in i + 1..n {
+                s -= m[k * n + i] * x[k];
+            }
+            x[i] = s / m[i * n + i];
+        }
+    }
+}
