@@ -30,6 +30,9 @@ pub struct BenchArgs {
     /// Also write the table as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Runs per object and mode; the median wall time is reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
 }
 
 /// One row of the reference's table.
@@ -118,7 +121,10 @@ impl BenchArgs {
         let exe = std::env::current_exe()?;
         let scratch = std::env::temp_dir().join(format!("bini-bench-{}", std::process::id()));
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        println!("bini bench: {} cores; each run is one `bini integrate` process; seconds = wall time of that process", cores);
+        println!(
+            "bini bench: {cores} cores; each run is one `bini integrate` process; seconds = median wall time of {} runs of that process (the reference's: its solver call only)",
+            self.repeat.max(1)
+        );
         println!(
             "{:<22} {:>7} {:>9} {:>5} {:>12} {:>8} {:>7} {:>7} | {:>5} {:>12} {:>8} {:>7} {:>7}",
             "object",
@@ -164,17 +170,25 @@ impl BenchArgs {
                 if dir.join("depth_gt.npz").exists() {
                     cmd.arg("--gt-depth").arg(dir.join("depth_gt.npz"));
                 }
-                let t0 = Instant::now();
-                let output = cmd
-                    .output()
-                    .with_context(|| format!("running {}", exe.display()))?;
-                let seconds = t0.elapsed().as_secs_f64();
-                if !output.status.success() {
-                    bail!(
-                        "{name} ({mode}) failed: {}",
-                        String::from_utf8_lossy(&output.stderr)
-                    );
+                let mut times = Vec::with_capacity(self.repeat.max(1));
+                let mut last = None;
+                for _ in 0..self.repeat.max(1) {
+                    let t0 = Instant::now();
+                    let o = cmd
+                        .output()
+                        .with_context(|| format!("running {}", exe.display()))?;
+                    times.push(t0.elapsed().as_secs_f64());
+                    if !o.status.success() {
+                        bail!(
+                            "{name} ({mode}) failed: {}",
+                            String::from_utf8_lossy(&o.stderr)
+                        );
+                    }
+                    last = Some(o);
                 }
+                times.sort_by(f64::total_cmp);
+                let seconds = times[times.len() / 2];
+                let output = last.expect("at least one run");
                 let r: Value = serde_json::from_slice(&output.stdout)?;
                 let made = r["metrics"]["depth"]["made"].as_f64();
                 let peak = r["peak_memory_mib"].as_f64();

@@ -26,7 +26,7 @@ pub enum FrameArg {
 pub enum SolverArg {
     /// The authors' inner solve (Jacobi PCG, warm start, rtol 1e-3): reproduces their results.
     Reference,
-    /// Each IRLS system solved exactly (multigrid-preconditioned CG to 1e-10).
+    /// Each IRLS system solved to a relative residual of 1e-6 (CG preconditioned by algebraic multigrid).
     Exact,
 }
 
@@ -138,7 +138,31 @@ impl IntegrateArgs {
     pub fn read_inputs(&self) -> Result<Inputs> {
         let t0 = Instant::now();
         let (frame, flip) = self.frame();
-        let loaded = relief_io::read_normal_map(&self.normals, frame, flip)?;
+        // Decode the normal map while the other files are read.
+        let (loaded, others) = rayon::join(
+            || relief_io::read_normal_map(&self.normals, frame, flip),
+            || {
+                let gt_normals = self
+                    .gt_normals
+                    .as_deref()
+                    .map(|p| relief_io::read_normal_map(p, frame, flip))
+                    .transpose();
+                let gt_depth = self
+                    .gt_depth
+                    .as_deref()
+                    .map(relief_io::read_depth)
+                    .transpose();
+                let prior = self
+                    .depth_prior
+                    .as_deref()
+                    .map(relief_io::read_depth)
+                    .transpose();
+                (gt_normals, gt_depth, prior)
+            },
+        );
+        let loaded = loaded?;
+        let (gt_loaded, gt_depth_raw, prior_raw) = others;
+        let (gt_loaded, gt_depth_raw, prior_raw) = (gt_loaded?, gt_depth_raw?, prior_raw?);
         let size = loaded.normals.size();
         let mask = match &self.mask {
             Some(m) => relief_io::read_mask(m, Some(size))?,
@@ -155,33 +179,24 @@ impl IntegrateArgs {
                 }
             }
         };
-        let read_sized = |p: &Path, what: &str| -> Result<DepthMap> {
-            let d = relief_io::read_depth(p)?;
-            if d.size() != size {
-                bail!(
-                    "{what} is {} x {} but the normal map is {} x {}: {}",
-                    d.width(),
-                    d.height(),
-                    size.0,
-                    size.1,
-                    p.display()
-                );
-            }
-            Ok(d)
-        };
-        let gt_depth = self
-            .gt_depth
-            .as_deref()
-            .map(|p| read_sized(p, "GT depth"))
-            .transpose()?;
-        let prior = self
-            .depth_prior
-            .as_deref()
-            .map(|p| read_sized(p, "depth prior"))
-            .transpose()?;
-        let gt_normals = match &self.gt_normals {
-            Some(p) => {
-                let g = relief_io::read_normal_map(p, frame, flip)?;
+        let sized =
+            |d: Option<DepthMap>, p: Option<&Path>, what: &str| -> Result<Option<DepthMap>> {
+                match (d, p) {
+                    (Some(d), Some(p)) if d.size() != size => bail!(
+                        "{what} is {} x {} but the normal map is {} x {}: {}",
+                        d.width(),
+                        d.height(),
+                        size.0,
+                        size.1,
+                        p.display()
+                    ),
+                    (d, _) => Ok(d),
+                }
+            };
+        let gt_depth = sized(gt_depth_raw, self.gt_depth.as_deref(), "GT depth")?;
+        let prior = sized(prior_raw, self.depth_prior.as_deref(), "depth prior")?;
+        let gt_normals = match (gt_loaded, &self.gt_normals) {
+            (Some(g), Some(p)) => {
                 if g.normals.size() != size {
                     bail!(
                         "GT normal map is {} x {} but the normal map is {} x {}: {}",
@@ -194,7 +209,7 @@ impl IntegrateArgs {
                 }
                 Some(g.normals)
             }
-            None => None,
+            _ => None,
         };
         Ok(Inputs {
             normals: loaded.normals,
@@ -282,14 +297,23 @@ impl IntegrateArgs {
         let mesh = self.mesh(&out, &inputs.projection);
         let mesh_seconds = t_mesh.elapsed().as_secs_f64();
 
-        let t_metrics = Instant::now();
-        let mut report = report::build(self, &inputs, &out, &mesh, &params);
-        report::add_metrics(&mut report, &inputs, &out);
-        let metrics_seconds = t_metrics.elapsed().as_secs_f64();
-
-        let t_write = Instant::now();
-        staging.write_all(&inputs, &out, &mesh, self.obj)?;
-        let write_seconds = t_write.elapsed().as_secs_f64();
+        // Scores and file output are independent: run them side by side.
+        let (scored, written) = rayon::join(
+            || {
+                let t = Instant::now();
+                let mut report = report::build(self, &inputs, &out, &mesh, &params);
+                report::add_metrics(&mut report, &inputs, &out);
+                (report, t.elapsed().as_secs_f64())
+            },
+            || {
+                let t = Instant::now();
+                staging
+                    .write_all(&inputs, &out, &mesh, self.obj)
+                    .map(|()| t.elapsed().as_secs_f64())
+            },
+        );
+        let (mut report, metrics_seconds) = scored;
+        let write_seconds = written?;
         report::set_seconds(
             &mut report,
             &out,

@@ -26,10 +26,18 @@ const COARSEST_MAX: usize = 150;
 /// Over-correction of the piecewise-constant coarse correction (a standard
 /// remedy for plain aggregation, whose coarse spaces are too smooth); chosen by
 /// measurement on the BiNI examples (1.0 to 1.9 tried).
-const COARSE_SCALE: f64 = 1.6;
+pub(crate) const COARSE_SCALE: f64 = 1.6;
 const UNSET: u32 = u32::MAX;
+/// Relative floor on the diagonals the smoothers and the coarsest solve
+/// divide by. The bilateral weights can all but cut a pixel or a region off
+/// the rest (couplings of 1e-30 and less); dividing by such a diagonal would
+/// put huge, nearly-null-space components into the preconditioned residual,
+/// and rounding in `p'Ap` then breaks CG. The preconditioner need not be exact,
+/// only SPD and bounded.
+const DIAG_FLOOR: f64 = 1e-10;
 /// Coarse levels (from the first) that get two cycles (a W-cycle); deeper
-/// ones get one. Measured on Fig5_plant: the W-cycle halves CG iterations.
+/// ones get one. Measured on Fig5_plant (first 25 IRLS steps): V-cycle 1486
+/// CG iterations in 31 s, W on the first three levels 587 in 12 s.
 const W_LEVELS: usize = 3;
 
 /// A coarse level: symmetric CSR without the diagonal, plus the diagonal.
@@ -52,15 +60,14 @@ struct Csr {
 pub(crate) struct Amg {
     colour: Vec<u8>,
     fine_inv_diag: Vec<f64>,
-    fine_x: Vec<f64>,
-    fine_b: Vec<f64>,
-    fine_r: Vec<f64>,
     /// Aggregate (0-based, level 1) of each fine unknown (guarded index).
     fine_agg: Vec<u32>,
     coarse: Vec<Csr>,
     dense: DenseSemidefinite,
     /// Unknowns per level, for reports.
     pub sizes: Vec<usize>,
+    /// Coarse-correction scale in use ([`COARSE_SCALE`], or 1 after a breakdown).
+    pub scale: f64,
 }
 
 impl Amg {
@@ -77,25 +84,25 @@ impl Amg {
         Self {
             colour,
             fine_inv_diag: vec![0.0; n + 2],
-            fine_x: vec![0.0; n + 2],
-            fine_b: vec![0.0; n + 2],
-            fine_r: vec![0.0; n + 2],
             fine_agg: vec![UNSET; n + 2],
             coarse: Vec::new(),
             dense: DenseSemidefinite::new(0),
             sizes: Vec::new(),
+            scale: COARSE_SCALE,
         }
     }
 
     /// Rebuilds the hierarchy for the current fine stencil.
     pub fn refill(&mut self, p: &Problem, a: &Stencil) {
         let n = p.n;
+        let floor = DIAG_FLOOR * a.diag[1..=n].iter().fold(0.0f64, |m, &d| m.max(d));
         for i in 1..=n {
-            let d = a.diag[i];
-            self.fine_inv_diag[i] = if d > 0.0 { 1.0 / d } else { 0.0 };
+            self.fine_inv_diag[i] = 1.0 / a.diag[i].max(floor).max(f64::MIN_POSITIVE);
         }
         self.sizes = vec![n];
-        self.coarse.clear();
+        // Keep the previous step's buffers (same sizes, roughly) to refill.
+        let mut spare: Vec<Csr> = std::mem::take(&mut self.coarse);
+        spare.reverse();
         // Fine-level neighbours with their (negated, positive) couplings.
         let neighbours = |i: usize, f: &mut dyn FnMut(usize, f64)| {
             for (j, c) in [
@@ -127,7 +134,14 @@ impl Amg {
         let diag0: Vec<f64> = a.diag[1..=n].to_vec();
         let (agg, nc) = aggregate(n, |i, f| neighbours(i + 1, f));
         self.fine_agg[1..=n].copy_from_slice(&agg);
-        let mut level = galerkin(n, &diag0, &agg, nc, |i, f| neighbours(i + 1, f));
+        let mut level = galerkin(
+            n,
+            &diag0,
+            &agg,
+            nc,
+            |i, f| neighbours(i + 1, f),
+            spare.pop(),
+        );
         loop {
             self.sizes.push(level.n);
             if level.n <= COARSEST_MAX {
@@ -137,7 +151,14 @@ impl Amg {
             if nc * 10 > level.n * 8 {
                 break;
             }
-            let next = galerkin(level.n, &level.diag, &agg, nc, |i, f| level.row(i, f));
+            let next = galerkin(
+                level.n,
+                &level.diag,
+                &agg,
+                nc,
+                |i, f| level.row(i, f),
+                spare.pop(),
+            );
             level.agg = agg;
             self.coarse.push(level);
             level = next;
@@ -148,50 +169,64 @@ impl Amg {
         self.coarse.push(level);
     }
 
-    /// `z = M^-1 r`: one V-cycle from zero.
+    /// `z = M^-1 r`: one cycle from zero, one red-black sweep before and after
+    /// the coarse correction on the fine level (measured on Fig5_plant: 2 and
+    /// 3 sweeps cut CG iterations by 7 % and 10 % but cost more time). The fine level exploits red-black
+    /// structure: after the forward sweep (red, then black) the black
+    /// residuals are zero, so only red residuals are restricted; the backward
+    /// sweep (black, then red) overwrites every black value before reading
+    /// it, so the coarse correction is added to red unknowns only. Both are
+    /// exact rewrites of the plain cycle, not approximations.
     pub fn apply(&mut self, p: &Problem, a: &Stencil, r: &[f64], z: &mut [f64]) {
         let n = p.n;
         if self.coarse.is_empty() {
             self.dense.solve(&r[1..=n], &mut z[1..=n]);
             return;
         }
-        self.fine_b.copy_from_slice(r);
-        let x = &mut self.fine_x;
-        x.fill(0.0);
-        rb_gauss_seidel(
-            &p.segments,
-            &self.colour,
-            a,
-            &self.fine_inv_diag,
-            &self.fine_b,
-            x,
-            false,
-        );
-        a.apply_dot(&p.segments, x, &mut self.fine_r[1..], 1);
+        let (segs, colour, inv) = (&p.segments, &self.colour, &self.fine_inv_diag);
+        // Forward sweep from zero: red = D^-1 b (its neighbours are zero), then black.
+        for (s, &c0) in segs.iter().zip(colour) {
+            let first = usize::from(c0 != 0);
+            for i in (s.start as usize + first..s.end as usize).step_by(2) {
+                z[i] = r[i] * inv[i];
+            }
+        }
+        half_sweep(segs, colour, 1, a, inv, r, z);
         let c = &mut self.coarse[0];
         c.b.fill(0.0);
-        for i in 1..=n {
-            c.b[self.fine_agg[i] as usize] += self.fine_b[i] - self.fine_r[i];
+        red_residual_restrict(segs, colour, a, r, z, &self.fine_agg, &mut c.b);
+        solve_coarse(&mut self.coarse, &self.dense, 0, self.scale);
+        let e = &self.coarse[0].x;
+        let agg = &self.fine_agg;
+        for (s, &c0) in segs.iter().zip(colour) {
+            let first = usize::from(c0 != 0);
+            for i in (s.start as usize + first..s.end as usize).step_by(2) {
+                z[i] += self.scale * e[agg[i] as usize];
+            }
         }
-        solve_coarse(&mut self.coarse, &self.dense, 0);
-        let c = &self.coarse[0];
-        for i in 1..=n {
-            x[i] += COARSE_SCALE * c.x[self.fine_agg[i] as usize];
-        }
-        rb_gauss_seidel(
-            &p.segments,
-            &self.colour,
-            a,
-            &self.fine_inv_diag,
-            &self.fine_b,
-            x,
-            true,
-        );
-        z.copy_from_slice(x);
+        half_sweep(segs, colour, 1, a, inv, r, z);
+        half_sweep(segs, colour, 0, a, inv, r, z);
     }
 }
 
 impl Csr {
+    fn empty() -> Self {
+        Self {
+            n: 0,
+            ptr: Vec::new(),
+            col: Vec::new(),
+            val: Vec::new(),
+            diag: Vec::new(),
+            inv_diag: Vec::new(),
+            agg: Vec::new(),
+            x: Vec::new(),
+            b: Vec::new(),
+            r: Vec::new(),
+            saved: Vec::new(),
+            saved_b: Vec::new(),
+        }
+    }
+
     #[inline]
     fn row(&self, i: usize, f: &mut dyn FnMut(usize, f64)) {
         for k in self.ptr[i]..self.ptr[i + 1] {
@@ -237,8 +272,8 @@ impl Csr {
 
 /// Cycles on `levels[0..]` from zero: two (the second on the residual of the
 /// first, a W-cycle) on the first [`W_LEVELS`] coarse levels, one below.
-fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize) {
-    cycle(levels, dense, depth);
+fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64) {
+    cycle(levels, dense, depth, scale);
     if depth < W_LEVELS && levels.len() > 1 {
         let head = &mut levels[0];
         head.saved.copy_from_slice(&head.x);
@@ -251,7 +286,7 @@ fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize) {
             head.r[i] = v;
         }
         std::mem::swap(&mut head.b, &mut head.r);
-        cycle(levels, dense, depth);
+        cycle(levels, dense, depth, scale);
         let head = &mut levels[0];
         for i in 0..head.n {
             head.x[i] += head.saved[i];
@@ -261,7 +296,7 @@ fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize) {
 }
 
 /// V-cycle on coarse levels `levels[0..]`, from zero, right-hand side in `levels[0].b`.
-fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize) {
+fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64) {
     let (head, tail) = levels.split_first_mut().expect("a level");
     if tail.is_empty() {
         dense.solve(&head.b, &mut head.x);
@@ -281,10 +316,10 @@ fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize) {
     for i in 0..head.n {
         next.b[head.agg[i] as usize] += head.r[i];
     }
-    solve_coarse(tail, dense, depth + 1);
+    solve_coarse(tail, dense, depth + 1, scale);
     let next = &tail[0];
     for i in 0..head.n {
-        head.x[i] += COARSE_SCALE * next.x[head.agg[i] as usize];
+        head.x[i] += scale * next.x[head.agg[i] as usize];
     }
     head.gauss_seidel(true);
 }
@@ -353,7 +388,30 @@ fn galerkin(
     agg: &[u32],
     nc: usize,
     row: impl Fn(usize, &mut dyn FnMut(usize, f64)),
+    reuse: Option<Csr>,
 ) -> Csr {
+    let Csr {
+        mut ptr,
+        mut col,
+        mut val,
+        diag: mut cdiag,
+        mut inv_diag,
+        mut x,
+        mut b,
+        mut r,
+        mut saved,
+        mut saved_b,
+        ..
+    } = reuse.unwrap_or_else(Csr::empty);
+    ptr.clear();
+    col.clear();
+    val.clear();
+    cdiag.clear();
+    cdiag.resize(nc, 0.0);
+    for v in [&mut x, &mut b, &mut r, &mut saved, &mut saved_b] {
+        v.clear();
+        v.resize(nc, 0.0);
+    }
     // Members of each aggregate (counting sort).
     let mut start = vec![0usize; nc + 1];
     for &a in agg {
@@ -368,11 +426,7 @@ fn galerkin(
         members[fill[a as usize]] = i as u32;
         fill[a as usize] += 1;
     }
-    let mut ptr = Vec::with_capacity(nc + 1);
     ptr.push(0);
-    let mut col: Vec<u32> = Vec::new();
-    let mut val: Vec<f64> = Vec::new();
-    let mut cdiag = vec![0.0; nc];
     let mut pos = vec![usize::MAX; nc];
     for big in 0..nc {
         let row_start = col.len();
@@ -394,10 +448,13 @@ fn galerkin(
         }
         ptr.push(col.len());
     }
-    let inv_diag = cdiag
-        .iter()
-        .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
-        .collect();
+    let floor = DIAG_FLOOR * cdiag.iter().fold(0.0f64, |m, &d| m.max(d));
+    inv_diag.clear();
+    inv_diag.extend(
+        cdiag
+            .iter()
+            .map(|&d| 1.0 / d.max(floor).max(f64::MIN_POSITIVE)),
+    );
     Csr {
         n: nc,
         ptr,
@@ -406,36 +463,60 @@ fn galerkin(
         diag: cdiag,
         inv_diag,
         agg: Vec::new(),
-        x: vec![0.0; nc],
-        b: vec![0.0; nc],
-        r: vec![0.0; nc],
-        saved: vec![0.0; nc],
-        saved_b: vec![0.0; nc],
+        x,
+        b,
+        r,
+        saved,
+        saved_b,
     }
 }
 
-/// One red-black Gauss-Seidel sweep on the fine stencil: red ((col + row)
-/// even) then black, or black then red when `backward`, so that pre- and
-/// post-smoothing are adjoint. Each half-sweep reads only the other colour.
-fn rb_gauss_seidel(
+/// One half-sweep of red-black Gauss-Seidel on the fine stencil: every
+/// unknown of colour `c` ((col + row) % 2) is solved for from its neighbours,
+/// which all have the other colour.
+fn half_sweep(
     segs: &[Segment],
     colour: &[u8],
+    c: u8,
     a: &Stencil,
     inv_diag: &[f64],
     b: &[f64],
     x: &mut [f64],
-    backward: bool,
 ) {
-    let order: [u8; 2] = if backward { [1, 0] } else { [0, 1] };
-    for c in order {
-        for (s, &c0) in segs.iter().zip(colour) {
-            let first = usize::from(c0 != c);
-            match (s.up_offset, s.down_offset) {
-                (0, 0) => gs_run::<false, false>(s, first, a, inv_diag, b, x),
-                (_, 0) => gs_run::<true, false>(s, first, a, inv_diag, b, x),
-                (0, _) => gs_run::<false, true>(s, first, a, inv_diag, b, x),
-                _ => gs_run::<true, true>(s, first, a, inv_diag, b, x),
+    for (s, &c0) in segs.iter().zip(colour) {
+        let first = usize::from(c0 != c);
+        match (s.up_offset, s.down_offset) {
+            (0, 0) => gs_run::<false, false>(s, first, a, inv_diag, b, x),
+            (_, 0) => gs_run::<true, false>(s, first, a, inv_diag, b, x),
+            (0, _) => gs_run::<false, true>(s, first, a, inv_diag, b, x),
+            _ => gs_run::<true, true>(s, first, a, inv_diag, b, x),
+        }
+    }
+}
+
+/// Adds the residual `b - A x` of every red unknown to its aggregate's entry
+/// of `coarse_b`.
+fn red_residual_restrict(
+    segs: &[Segment],
+    colour: &[u8],
+    a: &Stencil,
+    b: &[f64],
+    x: &[f64],
+    agg: &[u32],
+    coarse_b: &mut [f64],
+) {
+    for (s, &c0) in segs.iter().zip(colour) {
+        let first = usize::from(c0 != 0);
+        let (ou, od) = (s.up_offset as usize, s.down_offset as usize);
+        for i in (s.start as usize + first..s.end as usize).step_by(2) {
+            let mut v = b[i] - a.diag[i] * x[i] - a.right[i] * x[i + 1] - a.right[i - 1] * x[i - 1];
+            if od != 0 {
+                v -= a.down[i] * x[i + od];
             }
+            if ou != 0 {
+                v -= a.down[i - ou] * x[i - ou];
+            }
+            coarse_b[agg[i] as usize] += v;
         }
     }
 }
@@ -504,7 +585,7 @@ impl DenseSemidefinite {
             max_diag = max_diag.max(diag[i]);
             row(i, &mut |j, v| m[i * n + j] += v);
         }
-        let eps = 1e-12 * max_diag.max(f64::MIN_POSITIVE);
+        let eps = DIAG_FLOOR * max_diag.max(f64::MIN_POSITIVE);
         for j in 0..n {
             let mut d = m[j * n + j];
             for k in 0..j {

@@ -2,7 +2,7 @@
 //! per iteration ([`crate::amg`]), warm-started, run to a relative residual of
 //! [`EXACT_TOL`].
 //!
-//! Why this solver (measured on this 2-core machine, see the crate README):
+//! Why this solver (measured on this 2-core machine, ARCHITECTURE.md):
 //! Jacobi PCG needs 10^3-10^4 iterations per solve at this tolerance, growing
 //! with the grid side; a geometric 2 x 2 multigrid stalls once the bilateral
 //! weights cut the grid at discontinuities (80+ iterations per solve on
@@ -17,7 +17,7 @@ use crate::stencil;
 use crate::stencil::Stencil;
 
 /// Relative residual `||b - A x|| / ||b||` at which the exact solve stops.
-pub(crate) const EXACT_TOL: f64 = 1e-8;
+pub(crate) const EXACT_TOL: f64 = 1e-6;
 /// Multigrid-CG iterations before falling back to Jacobi PCG (measured: 20-40
 /// per solve on the BiNI examples).
 const MG_MAX_ITER: usize = 400;
@@ -82,8 +82,17 @@ impl ExactSolver {
         for it in 1..=mg_cap {
             let pq = a.apply_dot(segs, p, &mut q[1..], 1);
             if !(pq > 0.0 && rz > 0.0) {
-                // The preconditioner lost definiteness (should not happen):
-                // finish with the always-safe Jacobi PCG.
+                // The over-corrected cycle lost definiteness on this system:
+                // continue with the plain cycle (scale 1, always SPD), and
+                // with Jacobi PCG if even that breaks down.
+                if self.mg.scale != 1.0 {
+                    self.mg.scale = 1.0;
+                    let info = self.solve(problem, a, rhs, x, max_iter.saturating_sub(it));
+                    return CgInfo {
+                        iterations: it + info.iterations,
+                        converged: info.converged,
+                    };
+                }
                 return self.fallback(problem, a, rhs, x, max_iter, it);
             }
             let alpha = rz / pq;

@@ -257,7 +257,6 @@ pub fn integrate_with_progress(
     let mut z = vec![0.0; n + 2];
     let mut w_u = vec![0.5; n + 2];
     let mut w_v = vec![0.5; n + 2];
-    let mut diffs = problem.new_differences();
     let mut rhs = vec![0.0; n + 2];
     let mut stencil = Stencil::zeros(n);
     let mut inv_diag = vec![0.0; n + 2];
@@ -328,9 +327,7 @@ pub fn integrate_with_progress(
             Some(s) => s.solve(&problem, &stencil, &rhs, &mut z, params.cg_max_iter),
         };
         let t2 = Instant::now();
-        problem.differences(&z, &mut diffs);
-        problem::update_weights(&diffs, params.k, &mut w_u, &mut w_v, n);
-        let energy = problem::energy(&problem, &diffs, &w_u, &w_v);
+        let energy = problem::reweight(&problem, &z, params.k, &mut w_u, &mut w_v);
         let t3 = Instant::now();
         timings.assemble += (t1 - t0).as_secs_f64();
         timings.solve += (t2 - t1).as_secs_f64();

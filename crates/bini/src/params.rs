@@ -23,7 +23,7 @@ pub enum Solver {
     /// solve is part of what the reference computes.
     #[default]
     Reference,
-    /// Each IRLS step's system solved to a relative residual of 1e-8 by CG
+    /// Each IRLS step's system solved to a relative residual of 1e-6 by CG
     /// preconditioned with an algebraic multigrid cycle that aggregates along
     /// strong couplings (so it does not glue the two sides of a detected
     /// discontinuity): the IRLS trajectory of the BiNI energy with (nearly)
@@ -75,8 +75,8 @@ pub struct BiniParams {
     pub min_facing_cos: Option<f64>,
     /// Optional depth prior.
     pub prior: Option<DepthPrior>,
-    /// Worker threads for the inner solve (`0`: use the rayon pool's size, at
-    /// most 2 per solve by default design). Results do not depend on it.
+    /// Worker threads of the reference inner solve (`0`: automatic, up to two,
+    /// one per 8k unknowns). Results do not depend on it.
     pub threads: usize,
 }
 

@@ -6,6 +6,7 @@
 //! element at each end (index 0 and n + 1 are always zero) so that the left
 //! and right neighbours of pixel `i` are simply `i - 1` and `i + 1`.
 
+use rayon::prelude::*;
 use relief_geom::{Mask, NormalMap, Projection};
 
 /// No neighbour.
@@ -48,15 +49,6 @@ pub(crate) struct Problem {
     pub b_h: Vec<f64>,
     /// Constant-offset runs covering all unknowns in order.
     pub segments: Vec<Segment>,
-}
-
-/// The four scaled differences `A z` of every pixel (zero where the
-/// neighbour is missing).
-pub(crate) struct Differences {
-    pub up: Vec<f64>,
-    pub down: Vec<f64>,
-    pub right: Vec<f64>,
-    pub left: Vec<f64>,
 }
 
 impl Problem {
@@ -118,28 +110,6 @@ impl Problem {
         }
     }
 
-    /// The four scaled differences of `z` (guarded layout).
-    pub fn differences(&self, z: &[f64], out: &mut Differences) {
-        for i in 1..=self.n {
-            let zi = z[i];
-            let at = |j: u32| if j == NONE { zi } else { z[j as usize] };
-            out.up[i] = self.nz_v[i] * (at(self.up[i]) - zi);
-            out.down[i] = self.nz_v[i] * (zi - at(self.down[i]));
-            out.right[i] = self.nz_h[i] * (at(self.right[i]) - zi);
-            out.left[i] = self.nz_h[i] * (zi - at(self.left[i]));
-        }
-    }
-
-    /// Zeroed difference buffers.
-    pub fn new_differences(&self) -> Differences {
-        Differences {
-            up: vec![0.0; self.n + 2],
-            down: vec![0.0; self.n + 2],
-            right: vec![0.0; self.n + 2],
-            left: vec![0.0; self.n + 2],
-        }
-    }
-
     /// `0.5 * b'b`: the energy at z = 0 with all weights 0.5.
     pub fn initial_energy(&self) -> f64 {
         let mut e = 0.0;
@@ -150,39 +120,53 @@ impl Problem {
     }
 }
 
-/// Bilateral weights of the "up" and "right" equations (the "down" and
-/// "left" ones get one minus these): `w_u = sigmoid_k(down^2 - up^2)`,
-/// `w_v = sigmoid_k(left^2 - right^2)` on the scaled differences.
-pub(crate) fn update_weights(d: &Differences, k: f64, w_u: &mut [f64], w_v: &mut [f64], n: usize) {
-    for i in 1..=n {
-        w_u[i] = sigmoid(d.down[i] * d.down[i] - d.up[i] * d.up[i], k);
-        w_v[i] = sigmoid(d.left[i] * d.left[i] - d.right[i] * d.right[i], k);
-    }
+/// Pixels per chunk of the parallel per-pixel passes (reweighting and
+/// assembly); fixed, so sums do not depend on the thread count.
+pub(crate) const PASS_CHUNK: usize = 4096;
+
+/// Recomputes the bilateral weights from `z` and returns the new energy.
+///
+/// Weights of the "up" and "right" equations (the "down" and "left" ones get
+/// one minus these): `w_u = sigmoid_k(down^2 - up^2)`,
+/// `w_v = sigmoid_k(left^2 - right^2)` on the scaled differences `A z` (zero
+/// where the neighbour is missing). The energy is `sum w (A z - b)^2` over all
+/// four equations of every pixel with the new weights, including those whose
+/// neighbour is missing (there `A z = 0`), as the reference counts them.
+pub(crate) fn reweight(p: &Problem, z: &[f64], k: f64, w_u: &mut [f64], w_v: &mut [f64]) -> f64 {
+    let n = p.n;
+    let partials: Vec<f64> = w_u[1..=n]
+        .par_chunks_mut(PASS_CHUNK)
+        .zip(w_v[1..=n].par_chunks_mut(PASS_CHUNK))
+        .enumerate()
+        .map(|(c, (wu, wv))| {
+            let base = 1 + c * PASS_CHUNK;
+            let mut e = 0.0;
+            for j in 0..wu.len() {
+                let i = base + j;
+                let zi = z[i];
+                let at = |q: u32| if q == NONE { zi } else { z[q as usize] };
+                let up = p.nz_v[i] * (at(p.up[i]) - zi);
+                let down = p.nz_v[i] * (zi - at(p.down[i]));
+                let right = p.nz_h[i] * (at(p.right[i]) - zi);
+                let left = p.nz_h[i] * (zi - at(p.left[i]));
+                let a = sigmoid(down * down - up * up, k);
+                let b = sigmoid(left * left - right * right, k);
+                wu[j] = a;
+                wv[j] = b;
+                let (bv, bh) = (p.b_v[i], p.b_h[i]);
+                let (ru, rd, rr, rl) = (up - bv, down - bv, right - bh, left - bh);
+                e += a * ru * ru + (1.0 - a) * rd * rd + b * rr * rr + (1.0 - b) * rl * rl;
+            }
+            e
+        })
+        .collect();
+    partials.iter().sum()
 }
 
 /// `1 / (1 + exp(-k x))`.
 #[inline]
 pub(crate) fn sigmoid(x: f64, k: f64) -> f64 {
     1.0 / (1.0 + (-k * x).exp())
-}
-
-/// The weighted energy `sum w (A z - b)^2` over all four equations of every
-/// pixel, including those whose neighbour is missing (there `A z = 0`), as the
-/// reference counts them.
-pub(crate) fn energy(p: &Problem, d: &Differences, w_u: &[f64], w_v: &[f64]) -> f64 {
-    let mut e = 0.0;
-    for i in 1..=p.n {
-        let (bv, bh) = (p.b_v[i], p.b_h[i]);
-        let ru = d.up[i] - bv;
-        let rd = d.down[i] - bv;
-        let rr = d.right[i] - bh;
-        let rl = d.left[i] - bh;
-        e += w_u[i] * ru * ru
-            + (1.0 - w_u[i]) * rd * rd
-            + w_v[i] * rr * rr
-            + (1.0 - w_v[i]) * rl * rl;
-    }
-    e
 }
 
 pub(crate) fn build_segments(n: usize, up: &[u32], down: &[u32], right: &[u32]) -> Vec<Segment> {

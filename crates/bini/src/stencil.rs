@@ -4,7 +4,9 @@
 //! are read from the neighbour. Refilled per IRLS step; the pattern never
 //! changes.
 
-use crate::problem::{Problem, Segment, NONE};
+use rayon::prelude::*;
+
+use crate::problem::{Problem, Segment, NONE, PASS_CHUNK};
 
 /// Pixels per work chunk of the parallel passes. The chunk partition is fixed
 /// by the problem alone, so results do not depend on the thread count.
@@ -34,7 +36,12 @@ impl Stencil {
     }
 
     /// Fills `A'WA + lambda1 * prior_mask` and `rhs = A'Wb + lambda1 * prior`.
-    /// `prior` holds `(weight, value)` per unknown for pixels with a prior.
+    /// `prior` holds the prior value per unknown (NaN: none) and lambda1.
+    ///
+    /// Each pixel gathers the eight equations that involve it (its own four
+    /// and the one of each neighbour that points at it) in the order a
+    /// raster-order scatter would add them, so the sums are bit-identical to
+    /// the straightforward assembly, in parallel over fixed chunks.
     pub fn assemble(
         &mut self,
         p: &Problem,
@@ -43,70 +50,91 @@ impl Stencil {
         prior: Option<(&[f64], f64)>,
         rhs: &mut [f64],
     ) {
-        self.diag.fill(0.0);
-        self.right.fill(0.0);
-        self.down.fill(0.0);
-        rhs.fill(0.0);
-        for i in 1..=p.n {
-            let (sv, sh) = (p.nz_v[i], p.nz_h[i]);
-            let (bv, bh) = (p.b_v[i], p.b_h[i]);
-            let u = p.up[i];
-            if u != NONE {
-                let u = u as usize;
-                let w = w_u[i];
-                let c = w * sv * sv;
-                self.diag[i] += c;
-                self.diag[u] += c;
-                self.down[u] -= c;
-                let f = w * sv * bv;
-                rhs[u] += f;
-                rhs[i] -= f;
-            }
-            let d = p.down[i];
-            if d != NONE {
-                let d = d as usize;
-                let w = 1.0 - w_u[i];
-                let c = w * sv * sv;
-                self.diag[i] += c;
-                self.diag[d] += c;
-                self.down[i] -= c;
-                let f = w * sv * bv;
-                rhs[i] += f;
-                rhs[d] -= f;
-            }
-            let r = p.right[i];
-            if r != NONE {
-                let r = r as usize;
-                let w = w_v[i];
-                let c = w * sh * sh;
-                self.diag[i] += c;
-                self.diag[r] += c;
-                self.right[i] -= c;
-                let f = w * sh * bh;
-                rhs[r] += f;
-                rhs[i] -= f;
-            }
-            let l = p.left[i];
-            if l != NONE {
-                let l = l as usize;
-                let w = 1.0 - w_v[i];
-                let c = w * sh * sh;
-                self.diag[i] += c;
-                self.diag[l] += c;
-                self.right[l] -= c;
-                let f = w * sh * bh;
-                rhs[i] += f;
-                rhs[l] -= f;
-            }
-        }
-        if let Some((values, lambda)) = prior {
-            for i in 1..=p.n {
-                if values[i].is_finite() {
-                    self.diag[i] += lambda;
-                    rhs[i] += lambda * values[i];
+        let n = p.n;
+        let cs = PASS_CHUNK;
+        self.diag[1..=n]
+            .par_chunks_mut(cs)
+            .zip(self.right[1..=n].par_chunks_mut(cs))
+            .zip(self.down[1..=n].par_chunks_mut(cs))
+            .zip(rhs[1..=n].par_chunks_mut(cs))
+            .enumerate()
+            .for_each(|(c, (((dg, rt), dn), bb))| {
+                let base = 1 + c * cs;
+                for j in 0..dg.len() {
+                    let i = base + j;
+                    let (mut d, mut b) = (0.0, 0.0);
+                    let (u, dw, l, r) = (p.up[i], p.down[i], p.left[i], p.right[i]);
+                    // Rows of earlier pixels pointing here: up's "down", left's "right".
+                    if u != NONE {
+                        let u = u as usize;
+                        let (w, s) = (1.0 - w_u[u], p.nz_v[u]);
+                        d += w * s * s;
+                        b -= w * s * p.b_v[u];
+                    }
+                    if l != NONE {
+                        let l = l as usize;
+                        let (w, s) = (w_v[l], p.nz_h[l]);
+                        d += w * s * s;
+                        b += w * s * p.b_h[l];
+                    }
+                    // Own rows: up, down, right, left.
+                    let (sv, sh) = (p.nz_v[i], p.nz_h[i]);
+                    let (bv, bh) = (p.b_v[i], p.b_h[i]);
+                    let mut right = 0.0;
+                    let mut down = 0.0;
+                    if u != NONE {
+                        let w = w_u[i];
+                        d += w * sv * sv;
+                        b -= w * sv * bv;
+                    }
+                    if dw != NONE {
+                        let w = 1.0 - w_u[i];
+                        let c = w * sv * sv;
+                        d += c;
+                        down -= c;
+                        b += w * sv * bv;
+                    }
+                    if r != NONE {
+                        let w = w_v[i];
+                        let c = w * sh * sh;
+                        d += c;
+                        right -= c;
+                        b -= w * sh * bh;
+                    }
+                    if l != NONE {
+                        let w = 1.0 - w_v[i];
+                        d += w * sh * sh;
+                        b += w * sh * bh;
+                    }
+                    // Rows of later pixels pointing here: right's "left", down's "up".
+                    if r != NONE {
+                        let r = r as usize;
+                        let (w, s) = (1.0 - w_v[r], p.nz_h[r]);
+                        let c = w * s * s;
+                        d += c;
+                        right -= c;
+                        b -= w * s * p.b_h[r];
+                    }
+                    if dw != NONE {
+                        let dw = dw as usize;
+                        let (w, s) = (w_u[dw], p.nz_v[dw]);
+                        let c = w * s * s;
+                        d += c;
+                        down -= c;
+                        b += w * s * p.b_v[dw];
+                    }
+                    if let Some((values, lambda)) = prior {
+                        if values[i].is_finite() {
+                            d += lambda;
+                            b += lambda * values[i];
+                        }
+                    }
+                    dg[j] = d;
+                    rt[j] = right;
+                    dn[j] = down;
+                    bb[j] = b;
                 }
-            }
-        }
+            });
     }
 
     /// `y = A x` over the unknowns of `segs`, written to `y[first..]` where

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use image::codecs::png::PngEncoder;
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{DynamicImage, ExtendedColorType, ImageEncoder, ImageError, ImageFormat};
 
 use crate::atomic::write_atomic;
@@ -112,7 +112,9 @@ fn encode(
     color: ExtendedColorType,
 ) -> Result<(), IoError> {
     write_atomic(path, |writer| {
-        PngEncoder::new(writer)
+        // Fast deflate with adaptive filtering: these are previews and
+        // samples, written on every run; a few per cent larger files.
+        PngEncoder::new_with_quality(writer, CompressionType::Fast, FilterType::Adaptive)
             .write_image(bytes, w, h, color)
             .map_err(|e| match e {
                 ImageError::IoError(io) => io,
