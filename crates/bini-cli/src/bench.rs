@@ -30,6 +30,12 @@ pub struct BenchArgs {
     /// Also write the table as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also integrate a synthetic SIDE x SIDE full-mask normal map (bumps,
+    /// orthographic) and report its peak memory: the exact mode runs to the
+    /// end, the reference mode one IRLS step (all its buffers are allocated
+    /// before the first step, so that is its peak).
+    #[arg(long, value_name = "SIDE")]
+    pub large: Option<usize>,
     /// Runs per object and mode; the median wall time is reported.
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
@@ -242,10 +248,65 @@ impl BenchArgs {
                 made / *n as f64
             );
         }
+        if let Some(side) = self.large {
+            rows.extend(large_rows(&exe, &scratch, side)?);
+        }
         let _ = std::fs::remove_dir_all(&scratch);
         if let Some(p) = &self.json {
             relief_io::write_text(p, &serde_json::to_string_pretty(&rows)?)?;
         }
         Ok(())
     }
+}
+
+/// The `--large` rows: memory on a big full-mask map.
+fn large_rows(exe: &Path, scratch: &Path, side: usize) -> Result<Vec<Value>> {
+    let dir = scratch.join(format!("large-{side}"));
+    let status = Command::new(exe)
+        .args(["sample", "--surface", "bumps", "--ortho", "--width"])
+        .arg(side.to_string())
+        .arg("--height")
+        .arg(side.to_string())
+        .arg("-o")
+        .arg(&dir)
+        .output()?;
+    if !status.status.success() {
+        bail!(
+            "bini sample failed: {}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+    }
+    let mut rows = Vec::new();
+    for (mode, extra) in [("exact", vec![]), ("reference", vec!["--max-iter", "1"])] {
+        let t0 = Instant::now();
+        let o = Command::new(exe)
+            .arg("integrate")
+            .arg(dir.join("normal_map.png"))
+            .arg("--mask")
+            .arg(dir.join("mask.png"))
+            .args(["--solver", mode, "--quiet", "--json", "-o"])
+            .arg(dir.join(format!("out-{mode}")))
+            .args(&extra)
+            .output()?;
+        let seconds = t0.elapsed().as_secs_f64();
+        if !o.status.success() {
+            bail!(
+                "large {mode} failed: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        let r: Value = serde_json::from_slice(&o.stdout)?;
+        println!(
+            "synthetic {side}x{side} full mask, {mode}{}: {} px, {} iterations, {seconds:.1} s, peak memory {:.0} MiB",
+            if extra.is_empty() { "" } else { " (1 IRLS step)" },
+            r["pixels"],
+            r["iterations"],
+            r["peak_memory_mib"].as_f64().unwrap_or(f64::NAN)
+        );
+        rows.push(serde_json::json!({
+            "object": format!("synthetic-{side}"), "mode": mode, "pixels": r["pixels"],
+            "iterations": r["iterations"], "seconds": seconds, "peak_memory_mib": r["peak_memory_mib"],
+        }));
+    }
+    Ok(rows)
 }
