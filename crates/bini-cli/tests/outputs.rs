@@ -276,3 +276,26 @@ fn output_colliding_with_input_is_refused() {
     assert_eq!(std::fs::read(dir.join("normals.png")).unwrap(), before);
     assert_eq!(entries(dir), listing, "the folder changed");
 }
+
+/// `--gt-normals` scores both the input and the integrated surface: with the
+/// input itself as ground truth, the input's error is zero and the surface's
+/// equals its error against the input.
+#[test]
+fn gt_normals_are_scored() {
+    let scratch = Scratch::new("outputs-gt-normals");
+    let mut args = with(
+        sample_args(&scratch.join("out")),
+        &["--json", "-q", "--gt-normals"],
+    );
+    args.push(sample("normal_map.png"));
+    let report = stdout_json(&bini_ok(&args));
+    let input = f64_at(&report, "/metrics/input_vs_gt_normals/mean_deg");
+    assert!(input.abs() < 1e-9, "input vs itself: {input} deg");
+    let surface = f64_at(&report, "/metrics/surface_vs_gt_normals/mean_deg");
+    let surface_input = f64_at(&report, "/metrics/surface_vs_input_normals/mean_deg");
+    assert!(
+        (surface - surface_input).abs() < 1e-12,
+        "{surface} vs {surface_input}"
+    );
+    assert!(surface < 1.0, "surface normal error {surface} deg");
+}

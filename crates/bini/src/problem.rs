@@ -29,15 +29,8 @@ pub(crate) struct Segment {
 /// The per-pixel equations of BiNI (reference facts in
 /// `shared/reference/bini-upstream.md`, BiNI paper Eqs. 3-9).
 pub(crate) struct Problem {
-    /// Number of unknowns.
-    pub n: usize,
-    /// Grid index of unknown `i` (guarded index `i + 1`).
-    pub pixel: Vec<u32>,
-    /// Guarded neighbour indices (or [`NONE`]).
-    pub up: Vec<u32>,
-    pub down: Vec<u32>,
-    pub left: Vec<u32>,
-    pub right: Vec<u32>,
+    /// Unknowns and their neighbours (also reachable through `Deref`).
+    pub graph: GridGraph,
     /// Scale of the vertical equations (the facing component, perspective:
     /// `uu*G + vv*R - fy*B`), per unknown (guarded).
     pub nz_v: Vec<f64>,
@@ -47,8 +40,13 @@ pub(crate) struct Problem {
     pub b_v: Vec<f64>,
     /// Right-hand side of the horizontal equations (`-R`).
     pub b_h: Vec<f64>,
-    /// Constant-offset runs covering all unknowns in order.
-    pub segments: Vec<Segment>,
+}
+
+impl std::ops::Deref for Problem {
+    type Target = GridGraph;
+    fn deref(&self) -> &GridGraph {
+        &self.graph
+    }
 }
 
 impl Problem {
@@ -56,25 +54,13 @@ impl Problem {
     /// works with the OpenGL components R = x, G = -y, B = -z (exact negations).
     pub fn new(normals: &NormalMap, mask: &Mask, projection: &Projection) -> Self {
         let (w, h) = normals.size();
-        let GridGraph {
-            n,
-            pixel,
-            up,
-            down,
-            left,
-            right,
-            segments,
-        } = GridGraph::new(w, h, mask.as_slice());
-        let guarded = |v: f64| {
-            let mut a = vec![0.0; n + 2];
-            a[0] = v;
-            a
-        };
-        let mut nz_v = guarded(0.0);
-        let mut nz_h = guarded(0.0);
-        let mut b_v = guarded(0.0);
-        let mut b_h = guarded(0.0);
-        for (k, &p) in pixel.iter().enumerate() {
+        let graph = GridGraph::new(w, h, mask.as_slice());
+        let n = graph.n;
+        let mut nz_v = vec![0.0; n + 2];
+        let mut nz_h = vec![0.0; n + 2];
+        let mut b_v = vec![0.0; n + 2];
+        let mut b_h = vec![0.0; n + 2];
+        for (k, &p) in graph.pixel.iter().enumerate() {
             let i = k + 1;
             let p = p as usize;
             let (col, row) = (p % w, p / w);
@@ -96,17 +82,11 @@ impl Problem {
             }
         }
         Self {
-            n,
-            pixel,
-            up,
-            down,
-            left,
-            right,
+            graph,
             nz_v,
             nz_h,
             b_v,
             b_h,
-            segments,
         }
     }
 

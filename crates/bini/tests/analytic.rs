@@ -158,3 +158,44 @@ fn step_pieces_are_kept_where_equal_weights_smear_them() {
         );
     }
 }
+
+#[test]
+fn a_sparse_depth_prior_fixes_the_free_offset_and_scale() {
+    // Known depth on every 50th pixel: the result needs no alignment at all.
+    for (projection, _) in projections() {
+        let r = render(&sphere_cap(), W, H, &projection);
+        let prior = Grid::from_fn(W, H, |c, row| {
+            let i = row * W + c;
+            if i.is_multiple_of(50) {
+                r.depth.at(c, row)
+            } else {
+                f64::NAN
+            }
+        });
+        let params = BiniParams {
+            prior: Some(relief_bini::DepthPrior {
+                depth: prior,
+                weight: 1e-4,
+            }),
+            ..BiniParams::default()
+        };
+        let out = integrate(&r.normals, &r.mask, &projection, &params).unwrap();
+        let e = relative_rmse_ls(&out.depth, &r.depth, &whole(&r), Alignment::None).unwrap();
+        let without = integrate(&r.normals, &r.mask, &projection, &BiniParams::default()).unwrap();
+        let e0 = relative_rmse_ls(&without.depth, &r.depth, &whole(&r), Alignment::None).unwrap();
+        println!(
+            "prior {}: unaligned {e:.2e} (without prior {e0:.2e})",
+            projection.name()
+        );
+        assert!(
+            e < 2e-3,
+            "{}: unaligned relative RMSE with prior {e:.2e}",
+            projection.name()
+        );
+        assert!(
+            e0 > 0.1,
+            "{}: without a prior the free constant must show: {e0:.2e}",
+            projection.name()
+        );
+    }
+}
