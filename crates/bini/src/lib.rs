@@ -42,7 +42,9 @@
 //! normals are counted and kept by default (see [`BiniParams::min_facing_cos`]).
 
 mod amg;
+mod domain;
 mod exact;
+mod info;
 mod params;
 mod pcg;
 mod problem;
@@ -50,148 +52,16 @@ mod stencil;
 
 use std::time::Instant;
 
-use relief_geom::{DepthMap, Grid, Mask, NormalMap, Projection};
+use relief_geom::{Grid, Mask, NormalMap, Projection};
 
 pub use params::{
     BiniParams, DepthPrior, Solver, DEFAULT_K, DEFAULT_MAX_ITER, DEFAULT_TOL,
     REFERENCE_CG_MAX_ITER, REFERENCE_CG_TOL,
 };
 
+pub use info::{BiniError, BiniInfo, BiniOutput, Excluded, Progress, Timings, MIN_NORMAL_LENGTH};
 use problem::Problem;
 use stencil::Stencil;
-
-/// Normals shorter than this are treated as missing ("zero normals").
-pub const MIN_NORMAL_LENGTH: f64 = 1e-3;
-
-/// Why integration cannot proceed.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum BiniError {
-    /// Normal map and mask (or prior) differ in size.
-    #[error("size mismatch: normal map is {normals:?} (width, height) but {what} is {other:?}")]
-    SizeMismatch {
-        /// What was compared.
-        what: &'static str,
-        /// Size of the normal map.
-        normals: (usize, usize),
-        /// Size of the other input.
-        other: (usize, usize),
-    },
-    /// The mask has no pixel inside.
-    #[error("the mask is empty: no pixel to integrate")]
-    EmptyMask,
-    /// Every mask pixel has an unusable normal.
-    #[error("no usable normal inside the mask ({non_finite} non-finite, {zero} zero-length, {grazing} grazing)")]
-    NoValidNormals {
-        /// Pixels with a NaN or infinite component.
-        non_finite: usize,
-        /// Pixels with a (near-)zero vector.
-        zero: usize,
-        /// Pixels excluded as grazing.
-        grazing: usize,
-    },
-    /// Every valid pixel is isolated: no two 4-neighbours to relate.
-    #[error("the mask has no two 4-connected pixels ({0} isolated pixels): nothing to integrate")]
-    OnlyIsolatedPixels(usize),
-    /// A parameter is out of range.
-    #[error("invalid parameter: {0}")]
-    InvalidParameter(String),
-}
-
-/// Pixels removed from the domain, by cause.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Excluded {
-    /// Mask pixels whose normal had a NaN or infinite component.
-    pub non_finite: usize,
-    /// Mask pixels whose normal was shorter than [`MIN_NORMAL_LENGTH`].
-    pub zero: usize,
-    /// Mask pixels excluded by [`BiniParams::min_facing_cos`].
-    pub grazing: usize,
-    /// Pixels left without any valid 4-neighbour.
-    pub isolated: usize,
-}
-
-/// Seconds spent per phase.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Timings {
-    /// Validation, domain and equation set-up.
-    pub setup: f64,
-    /// Refilling the system per IRLS step.
-    pub assemble: f64,
-    /// Inner linear solves.
-    pub solve: f64,
-    /// Weights and energy updates.
-    pub weights: f64,
-    /// Everything.
-    pub total: f64,
-}
-
-/// What happened during integration.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct BiniInfo {
-    /// IRLS iterations done (= linear solves).
-    pub iterations: usize,
-    /// Energy after each iteration (the reference's `energy_list`).
-    pub energies: Vec<f64>,
-    /// Energy at the start (z = 0, weights 0.5): `0.5 b'b`.
-    pub initial_energy: f64,
-    /// True when the relative energy change fell below the tolerance.
-    pub converged: bool,
-    /// Inner CG iterations of each solve.
-    pub cg_iterations: Vec<usize>,
-    /// Inner solves that hit their iteration cap.
-    pub cg_capped: usize,
-    /// Pixels integrated.
-    pub pixels: usize,
-    /// Connected components integrated.
-    pub components: usize,
-    /// Pixels removed from the domain.
-    pub excluded: Excluded,
-    /// Mask pixels with a facing cosine <= 0.05 (kept unless excluded).
-    pub grazing_kept: usize,
-    /// Seconds per phase.
-    pub seconds: Timings,
-    /// Solver used.
-    pub solver: Solver,
-}
-
-impl BiniInfo {
-    /// Final energy (the initial one when no iteration ran).
-    pub fn energy(&self) -> f64 {
-        self.energies.last().copied().unwrap_or(self.initial_energy)
-    }
-}
-
-/// One IRLS step, as reported to a progress callback.
-#[derive(Clone, Copy, Debug)]
-pub struct Progress {
-    /// Iteration just finished (1-based).
-    pub iteration: usize,
-    /// Maximum iterations.
-    pub max_iter: usize,
-    /// Energy after it.
-    pub energy: f64,
-    /// Relative energy change.
-    pub relative_change: f64,
-    /// Inner CG iterations it took.
-    pub cg_iterations: usize,
-}
-
-/// Result of [`integrate`].
-#[derive(Clone, Debug)]
-pub struct BiniOutput {
-    /// Depth along the optical axis; NaN outside the integrated domain.
-    pub depth: DepthMap,
-    /// Bilateral weight of each pixel's "up" equation (its "down" one has one
-    /// minus it); NaN outside.
-    pub weights_vertical: Grid<f64>,
-    /// Bilateral weight of each pixel's "right" equation (its "left" one has
-    /// one minus it); NaN outside.
-    pub weights_horizontal: Grid<f64>,
-    /// The domain actually integrated (mask minus excluded pixels).
-    pub domain: Mask,
-    /// Iterations, energies, timings.
-    pub info: BiniInfo,
-}
 
 /// Integrates `normals` (camera frame, facing the camera) over `mask`.
 pub fn integrate(
@@ -229,7 +99,7 @@ pub fn integrate_with_progress(
             });
         }
     }
-    let (domain, excluded, grazing_kept) = domain(normals, mask, projection, params)?;
+    let (domain, excluded, grazing_kept) = domain::domain(normals, mask, projection, params)?;
     let (labels, components) = domain.components();
     let problem = Problem::new(normals, &domain, projection);
     let n = problem.n;
@@ -428,82 +298,4 @@ fn check_params(p: &BiniParams) -> Result<(), BiniError> {
         }
     }
     Ok(())
-}
-
-/// The integration domain: mask minus unusable normals and isolated pixels.
-fn domain(
-    normals: &NormalMap,
-    mask: &Mask,
-    projection: &Projection,
-    params: &BiniParams,
-) -> Result<(Mask, Excluded, usize), BiniError> {
-    if mask.count() == 0 {
-        return Err(BiniError::EmptyMask);
-    }
-    let (w, h) = normals.size();
-    let mut ex = Excluded::default();
-    let mut grazing_kept = 0;
-    let mut dom = mask.clone();
-    for row in 0..h {
-        for col in 0..w {
-            let i = row * w + col;
-            if !dom.as_slice()[i] {
-                continue;
-            }
-            let n = normals.as_slice()[i];
-            let keep = if !n.iter().all(|v| v.is_finite()) {
-                ex.non_finite += 1;
-                false
-            } else if relief_geom::norm3(n) < MIN_NORMAL_LENGTH {
-                ex.zero += 1;
-                false
-            } else {
-                let facing = relief_geom::dot3(
-                    relief_geom::normalize3(n),
-                    projection.toward_camera(col as f64, row as f64),
-                );
-                match params.min_facing_cos {
-                    Some(m) if facing < m => {
-                        ex.grazing += 1;
-                        false
-                    }
-                    _ => {
-                        if facing <= 0.05 {
-                            grazing_kept += 1;
-                        }
-                        true
-                    }
-                }
-            };
-            dom.as_mut_slice()[i] = keep;
-        }
-    }
-    if dom.count() == 0 {
-        return Err(BiniError::NoValidNormals {
-            non_finite: ex.non_finite,
-            zero: ex.zero,
-            grazing: ex.grazing,
-        });
-    }
-    // Drop pixels without any 4-neighbour in the domain.
-    let snapshot = dom.clone();
-    for row in 0..h {
-        for col in 0..w {
-            if !snapshot.at(col, row) {
-                continue;
-            }
-            let has = (col > 0 && snapshot.at(col - 1, row))
-                || (col + 1 < w && snapshot.at(col + 1, row))
-                || (row > 0 && snapshot.at(col, row - 1))
-                || (row + 1 < h && snapshot.at(col, row + 1));
-            if !has {
-                dom.set(col, row, false);
-                ex.isolated += 1;
-            }
-        }
-    }
-    if dom.count() == 0 {
-        return Err(BiniError::OnlyIsolatedPixels(ex.isolated));
-    }
-    Ok((dom, ex, grazing_kept))
 }
