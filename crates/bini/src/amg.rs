@@ -36,9 +36,11 @@ const UNSET: u32 = u32::MAX;
 /// only SPD and bounded.
 const DIAG_FLOOR: f64 = 1e-10;
 /// Coarse levels (from the first) that get two cycles (a W-cycle); deeper
-/// ones get one. Measured on Fig5_plant (first 25 IRLS steps): V-cycle 1486
-/// CG iterations in 31 s, W on the first three levels 587 in 12 s.
-const W_LEVELS: usize = 3;
+/// ones get one. Every level, i.e. a full W-cycle, measured best on
+/// Fig5_plant (first 25 IRLS steps: V-cycle 1486 CG iterations in 31 s, W on
+/// the first three levels 587 in 12.5 s, full W 441 in 8.8 s; whole run 91 s
+/// with W on three levels, 51 s with full W).
+const W_LEVELS: usize = usize::MAX;
 
 /// A coarse level: symmetric CSR without the diagonal, plus the diagonal.
 struct Csr {

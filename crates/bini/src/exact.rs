@@ -6,9 +6,10 @@
 //! Jacobi PCG needs 10^3-10^4 iterations per solve at this tolerance, growing
 //! with the grid side; a geometric 2 x 2 multigrid stalls once the bilateral
 //! weights cut the grid at discontinuities (80+ iterations per solve on
-//! Fig5_plant); aggregation along strong couplings with a W-cycle on the
-//! first coarse levels keeps it at 20-30. A supernodal Cholesky (faer) costs
-//! about 0.7 s numeric per IRLS step at Fig5_plant's size, several times more.
+//! Fig5_plant); aggregation along strong couplings with a full W-cycle keeps
+//! it at about 15 (Fig5_plant: 2027 CG iterations over 134 IRLS steps, 51 s
+//! in all). A supernodal Cholesky (faer) costs about 0.7 s numeric per IRLS
+//! step at Fig5_plant's size, more than a whole AMG-CG solve (~0.35 s).
 
 use crate::amg::Amg;
 use crate::pcg::{self, CgInfo, CgWork};
