@@ -199,3 +199,42 @@ fn a_sparse_depth_prior_fixes_the_free_offset_and_scale() {
         );
     }
 }
+
+#[test]
+fn each_component_gets_its_own_constant_by_rule() {
+    // Two separate halves of a bump field plus one isolated pixel: both halves
+    // are integrated, each with mean depth 0 (orthographic) or geometric-mean
+    // depth 1 (perspective); the isolated pixel is excluded and counted.
+    for (projection, alignment) in projections() {
+        let r = render(&Surface::bumps_default(), W, H, &projection);
+        let mask = Grid::from_fn(W, H, |c, row| {
+            (c < W / 2 - 2 || c > W / 2 + 2) && row != 0 || (c == W / 2 && row == 0)
+        });
+        let out = integrate(&r.normals, &mask, &projection, &BiniParams::default()).unwrap();
+        assert_eq!(out.info.components, 2, "{}", projection.name());
+        assert_eq!(out.info.excluded.isolated, 1, "{}", projection.name());
+        assert!(out.depth.at(W / 2, 0).is_nan());
+        let (labels, n) = out.domain.components();
+        assert_eq!(n, 2);
+        for label in 0..2u32 {
+            let values: Vec<f64> = (0..W * H)
+                .filter(|&i| labels.as_slice()[i] == Some(label))
+                .map(|i| out.depth.as_slice()[i])
+                .collect();
+            let centre = match projection {
+                Projection::Orthographic { .. } => values.iter().sum::<f64>() / values.len() as f64,
+                Projection::Perspective(_) => {
+                    (values.iter().map(|d| d.ln()).sum::<f64>() / values.len() as f64).exp() - 1.0
+                }
+            };
+            assert!(
+                centre.abs() < 1e-9,
+                "{} component {label}: {centre:e}",
+                projection.name()
+            );
+        }
+        // Each half, aligned on its own, is the true surface.
+        let e = relative_rmse_ls(&out.depth, &r.depth, &labels, alignment).unwrap();
+        assert!(e < 1e-3, "{}: {e:.2e}", projection.name());
+    }
+}
