@@ -208,7 +208,7 @@ fn each_component_gets_its_own_constant_by_rule() {
     for (projection, alignment) in projections() {
         let r = render(&Surface::bumps_default(), W, H, &projection);
         let mask = Grid::from_fn(W, H, |c, row| {
-            (c < W / 2 - 2 || c > W / 2 + 2) && row != 0 || (c == W / 2 && row == 0)
+            !(W / 2 - 2..=W / 2 + 2).contains(&c) && row != 0 || (c == W / 2 && row == 0)
         });
         let out = integrate(&r.normals, &mask, &projection, &BiniParams::default()).unwrap();
         assert_eq!(out.info.components, 2, "{}", projection.name());
