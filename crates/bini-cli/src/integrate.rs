@@ -21,6 +21,19 @@ pub enum FrameArg {
     Opencv,
 }
 
+/// Integration method.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum MethodArg {
+    /// Bilateral normal integration (Cao et al. 2022).
+    Bini,
+    /// Poisson integration: equal weights (k = 0), one exact solve.
+    Poisson,
+    /// Frankot-Chellappa: Fourier solve on the full rectangle (orthographic).
+    Fc,
+    /// DCT Poisson: cosine-transform solve on the full rectangle (orthographic).
+    Dct,
+}
+
 /// Inner solver of each IRLS step.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum SolverArg {
@@ -50,6 +63,9 @@ pub struct IntegrateArgs {
     /// Negate stored axes before conversion, e.g. `--flip y` or `--flip x,z`.
     #[arg(long, value_delimiter = ',', value_parser = ["x", "y", "z"])]
     pub flip: Vec<String>,
+    /// Integration method (all write the same outputs).
+    #[arg(long, value_enum, default_value_t = MethodArg::Bini)]
+    pub method: MethodArg,
     /// Sigmoid sharpness of the bilateral weights (0: equal weights, Poisson-like).
     #[arg(long, default_value_t = relief_bini::DEFAULT_K)]
     pub k: f64,
@@ -277,7 +293,14 @@ impl IntegrateArgs {
             );
             b
         };
-        let out = relief_bini::integrate_with_progress(
+        let method = match self.method {
+            MethodArg::Bini => relief_bini::Method::Bini,
+            MethodArg::Poisson => relief_bini::Method::Poisson,
+            MethodArg::Fc => relief_bini::Method::FrankotChellappa,
+            MethodArg::Dct => relief_bini::Method::Dct,
+        };
+        let out = relief_bini::integrate_method(
+            method,
             &inputs.normals,
             &inputs.mask,
             &inputs.projection,
@@ -341,6 +364,10 @@ impl IntegrateArgs {
                 anyhow::anyhow!("{e} (mask taken from the unit-length normals): {normals}")
             }
             (E::NoValidNormals { .. }, _) => anyhow::anyhow!("{e}: {normals}"),
+            (E::NeedsOrthographic(_), _) => match &self.intrinsics {
+                Some(k) => anyhow::anyhow!("{e}: {}", k.display()),
+                None => anyhow::anyhow!("{e}"),
+            },
             _ => anyhow::anyhow!("{e}"),
         }
     }

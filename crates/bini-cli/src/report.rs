@@ -34,6 +34,7 @@ pub fn build(
         "k": params.k,
         "tol": params.tol,
         "max_iter": params.max_iter,
+        "method": format!("{:?}", args.method).to_lowercase(),
         "solver": info.solver.name(),
         "iterations": info.iterations,
         "converged": info.converged,
@@ -137,7 +138,7 @@ pub fn set_seconds(
 /// One line: size, iterations, energy, time and the headline errors.
 pub fn summary_line(r: &Value) -> String {
     let mut s = format!(
-        "bini: {}x{} {}, {} px, {} component(s), {} iterations ({}), energy {:.6}, {:.2} s",
+        "bini: {}x{} {}, {} px, {} component(s), {} iterations ({}), energy {}, {:.2} s",
         r["width"],
         r["height"],
         r["projection"].as_str().unwrap_or("?"),
@@ -149,7 +150,9 @@ pub fn summary_line(r: &Value) -> String {
         } else {
             "not converged"
         },
-        r["energy"].as_f64().unwrap_or(f64::NAN),
+        r["energy"]
+            .as_f64()
+            .map_or("-".to_string(), |e| format!("{e:.6}")),
         r["seconds"]["total"].as_f64().unwrap_or(f64::NAN),
     );
     let m = &r["metrics"];

@@ -258,3 +258,28 @@ fn write_exr_xy(path: &Path, r: &Rendered) {
         .to_file(path)
         .expect("write the two-channel EXR");
 }
+
+/// A spectral method given a camera says it is orthographic only, naming the
+/// K.txt, and writes nothing.
+#[test]
+fn spectral_method_with_a_camera_fails_cleanly() {
+    let scratch = Scratch::new("bad-method-camera");
+    let sample =
+        |n: &str| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/sample")).join(n);
+    let (normals, k) = (sample("normal_map.png"), sample("K.txt"));
+    for method in ["fc", "dct"] {
+        assert_fails_cleanly(
+            &format!("method-{method}"),
+            scratch.path(),
+            &[
+                &normals,
+                "-K".as_ref(),
+                &k,
+                "--method".as_ref(),
+                method.as_ref(),
+            ],
+            "K.txt",
+            "orthographic",
+        );
+    }
+}

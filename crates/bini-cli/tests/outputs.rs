@@ -299,3 +299,47 @@ fn gt_normals_are_scored() {
     );
     assert!(surface < 1.0, "surface normal error {surface} deg");
 }
+
+/// Every `--method` writes the same contract files and records itself in the
+/// report; on the orthographic bump sample all recover the depth closely.
+#[test]
+fn every_method_writes_the_contract() {
+    let scratch = Scratch::new("outputs-methods");
+    let data = scratch.join("ortho");
+    bini_ok([
+        "sample".as_ref(),
+        "--surface".as_ref(),
+        "bumps".as_ref(),
+        "--ortho".as_ref(),
+        "-o".as_ref(),
+        data.as_os_str(),
+    ]);
+    for method in ["bini", "poisson", "fc", "dct"] {
+        let out = scratch.join(&format!("out-{method}"));
+        let args: Vec<PathBuf> = vec![
+            "integrate".into(),
+            data.join("normal_map.png"),
+            "--mask".into(),
+            data.join("mask.png"),
+            "--gt-depth".into(),
+            data.join("depth_gt.npy"),
+            "--method".into(),
+            method.into(),
+            "--obj".into(),
+            "--json".into(),
+            "-q".into(),
+            "-o".into(),
+            out.clone(),
+        ];
+        let report = stdout_json(&bini_ok(&args));
+        assert_eq!(report["method"], method, "{report:#}");
+        for name in CONTRACT {
+            assert!(out.join(name).is_file(), "{method}: missing {name}");
+        }
+        let made = f64_at(&report, "/metrics/depth/made");
+        // The sample's depth range is about 44 units; fc is the loosest (it
+        // assumes a periodic surface): 0.4 there, below 0.01 for the others.
+        let bound = if method == "fc" { 1.0 } else { 0.01 };
+        assert!(made < bound, "{method}: MADE {made}");
+    }
+}

@@ -37,6 +37,11 @@ pub enum BiniError {
     /// Every valid pixel is isolated: no two 4-neighbours to relate.
     #[error("the mask has no two 4-connected pixels ({0} isolated pixels): nothing to integrate")]
     OnlyIsolatedPixels(usize),
+    /// A method that needs an orthographic projection was given a camera.
+    #[error(
+        "{0} integration is orthographic only: drop --intrinsics (or use --method bini or poisson)"
+    )]
+    NeedsOrthographic(&'static str),
     /// A parameter is out of range.
     #[error("invalid parameter: {0}")]
     InvalidParameter(String),

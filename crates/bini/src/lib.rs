@@ -42,6 +42,7 @@
 //! normals are counted and kept by default (see [`BiniParams::min_facing_cos`]).
 
 mod amg;
+pub mod baselines;
 mod domain;
 mod exact;
 mod info;
@@ -62,6 +63,101 @@ pub use params::{
 pub use info::{BiniError, BiniInfo, BiniOutput, Excluded, Progress, Timings, MIN_NORMAL_LENGTH};
 use problem::Problem;
 use stencil::Stencil;
+
+/// An integration method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Bilateral normal integration ([`integrate`]).
+    #[default]
+    Bini,
+    /// Poisson integration: BiNI's equations with equal weights (k = 0), one
+    /// exact solve.
+    Poisson,
+    /// Frankot-Chellappa (Fourier, periodic, orthographic): [`baselines::frankot_chellappa`].
+    FrankotChellappa,
+    /// DCT Poisson (cosine transform, Neumann, orthographic): [`baselines::dct_poisson`].
+    Dct,
+}
+
+impl Method {
+    /// `"bini"`, `"poisson"`, `"fc"` or `"dct"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Bini => "bini",
+            Method::Poisson => "poisson",
+            Method::FrankotChellappa => "fc",
+            Method::Dct => "dct",
+        }
+    }
+}
+
+/// Integrates with `method`; every method returns the same output (the
+/// spectral ones report constant weights 0.5 and no IRLS energies).
+pub fn integrate_method(
+    method: Method,
+    normals: &NormalMap,
+    mask: &Mask,
+    projection: &Projection,
+    params: &BiniParams,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<BiniOutput, BiniError> {
+    match method {
+        Method::Bini => integrate_with_progress(normals, mask, projection, params, progress),
+        Method::Poisson => {
+            let p = BiniParams {
+                k: 0.0,
+                max_iter: 1,
+                solver: Solver::Exact,
+                ..params.clone()
+            };
+            let mut out = integrate_with_progress(normals, mask, projection, &p, progress)?;
+            // One solve of a fixed quadratic: converged when that solve was.
+            out.info.converged = out.info.cg_capped == 0;
+            Ok(out)
+        }
+        Method::FrankotChellappa | Method::Dct => {
+            let t0 = Instant::now();
+            if mask.size() != normals.size() {
+                return Err(BiniError::SizeMismatch {
+                    what: "mask",
+                    normals: normals.size(),
+                    other: mask.size(),
+                });
+            }
+            let (domain, excluded, grazing_kept) =
+                domain::domain(normals, mask, projection, params)?;
+            let depth = if method == Method::Dct {
+                baselines::dct_poisson(normals, &domain, projection)?
+            } else {
+                baselines::frankot_chellappa(normals, &domain, projection)?
+            };
+            let half = domain.map(|&m| if m { 0.5 } else { f64::NAN });
+            let total = t0.elapsed().as_secs_f64();
+            Ok(BiniOutput {
+                depth,
+                weights_vertical: half.clone(),
+                weights_horizontal: half,
+                info: BiniInfo {
+                    iterations: 1,
+                    initial_energy: f64::NAN,
+                    converged: true,
+                    pixels: domain.count(),
+                    components: domain.components().1,
+                    excluded,
+                    grazing_kept,
+                    seconds: Timings {
+                        solve: total,
+                        total,
+                        ..Timings::default()
+                    },
+                    solver: params.solver,
+                    ..BiniInfo::default()
+                },
+                domain,
+            })
+        }
+    }
+}
 
 /// Integrates `normals` (camera frame, facing the camera) over `mask`.
 pub fn integrate(
