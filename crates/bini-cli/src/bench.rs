@@ -79,7 +79,7 @@ fn parse_reference(md: &str) -> Vec<(String, RefRow)> {
 }
 
 /// Object folders (those holding normal_map.png), one level of nesting deep.
-fn objects(root: &Path) -> Result<Vec<(String, PathBuf)>> {
+pub fn objects(root: &Path) -> Result<Vec<(String, PathBuf)>> {
     let mut out = Vec::new();
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(root)
         .with_context(|| format!("cannot list {}", root.display()))?

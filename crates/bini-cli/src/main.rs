@@ -3,6 +3,7 @@
 //! this binary parses arguments, reads and writes files, and shows progress.
 
 mod bench;
+mod compare;
 mod integrate;
 mod outputs;
 mod report;
@@ -24,6 +25,8 @@ enum Command {
     Integrate(integrate::IntegrateArgs),
     /// Run every object of a BiNI-layout data folder in both solver modes and print a table.
     Bench(bench::BenchArgs),
+    /// Run every integration method on every object of a folder and print one table.
+    Compare(compare::CompareArgs),
     /// Write the small synthetic sample that the README runs (normal map, mask, K.txt, GT depth).
     Sample(sample::SampleArgs),
 }
@@ -34,6 +37,7 @@ fn main() {
         Command::Integrate(a) => a.run(),
         Command::Bench(a) => a.run(),
         Command::Sample(a) => a.run(),
+        Command::Compare(a) => a.run(),
     };
     if let Err(e) = result {
         eprintln!("bini: error: {e:#}");

@@ -343,3 +343,56 @@ fn every_method_writes_the_contract() {
         assert!(made < bound, "{method}: MADE {made}");
     }
 }
+
+/// `bini compare` on one object folder: one JSON row per method (all four on
+/// an orthographic object), the error picture written, and the same MADE as
+/// `integrate` reports for BiNI.
+#[test]
+fn compare_runs_every_method() {
+    let scratch = Scratch::new("outputs-compare");
+    let data = scratch.join("ortho");
+    bini_ok([
+        "sample".as_ref(),
+        "--surface".as_ref(),
+        "bumps".as_ref(),
+        "--ortho".as_ref(),
+        "-o".as_ref(),
+        data.as_os_str(),
+    ]);
+    let pictures = scratch.join("pictures");
+    let rows = stdout_json(&bini_ok([
+        "compare".as_ref(),
+        data.as_os_str(),
+        "--json".as_ref(),
+        "-o".as_ref(),
+        pictures.as_os_str(),
+    ]));
+    let rows = rows.as_array().expect("a JSON array");
+    let methods: Vec<&str> = rows.iter().map(|r| r["method"].as_str().unwrap()).collect();
+    assert_eq!(methods, ["bini", "poisson", "fc", "dct"]);
+    let made = |m: &str| {
+        rows.iter().find(|r| r["method"] == m).unwrap()["made"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(made("bini") < 0.01 && made("dct") < 0.01, "{rows:?}");
+    assert!(pictures.join("ortho_depth_error.png").is_file());
+    let single = stdout_json(&bini_ok([
+        "integrate".as_ref(),
+        data.join("normal_map.png").as_os_str(),
+        "--mask".as_ref(),
+        data.join("mask.png").as_os_str(),
+        "--gt-depth".as_ref(),
+        data.join("depth_gt.npy").as_os_str(),
+        "--json".as_ref(),
+        "-q".as_ref(),
+        "-o".as_ref(),
+        scratch.join("single").as_os_str(),
+    ]));
+    let integrate_made = f64_at(&single, "/metrics/depth/made");
+    assert!(
+        (integrate_made - made("bini")).abs() < 1e-12,
+        "{integrate_made} vs {}",
+        made("bini")
+    );
+}
