@@ -2,7 +2,8 @@
 //!
 //! A facade over the workspace's library crates: [`geom`] (core types),
 //! [`io`] (files), [`synth`] (analytic surfaces), [`metrics`] (scores),
-//! [`bini`] (bilateral normal integration) and [`mesh`] (meshes from depth).
+//! [`bini`] (bilateral normal integration), [`mesh`] (meshes from depth) and
+//! [`normals`] (normal estimators: photometric stereo).
 //!
 //! ```
 //! use relief::{bini, metrics, synth};
@@ -20,4 +21,5 @@ pub use relief_geom as geom;
 pub use relief_io as io;
 pub use relief_mesh as mesh;
 pub use relief_metrics as metrics;
+pub use relief_normals as normals;
 pub use relief_synth as synth;
