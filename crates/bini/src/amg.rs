@@ -14,7 +14,7 @@
 //! Gauss-Seidel (red then black before the coarse correction, black then red
 //! after); coarse levels are CSR matrices smoothed by forward/backward
 //! Gauss-Seidel; the coarsest is solved by a dense semi-definite Cholesky. The
-//! V-cycle is therefore symmetric and serves as a CG preconditioner.
+//! W-cycle is therefore symmetric and serves as a CG preconditioner.
 
 use crate::problem::{Problem, Segment, NONE};
 use crate::stencil::Stencil;
@@ -297,7 +297,8 @@ fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, sca
     }
 }
 
-/// V-cycle on coarse levels `levels[0..]`, from zero, right-hand side in `levels[0].b`.
+/// One cycle on coarse levels `levels[0..]` (coarser ones through `solve_coarse`),
+/// from zero, right-hand side in `levels[0].b`.
 fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64) {
     let (head, tail) = levels.split_first_mut().expect("a level");
     if tail.is_empty() {
