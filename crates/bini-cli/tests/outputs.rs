@@ -300,11 +300,8 @@ fn gt_normals_are_scored() {
     assert!(surface < 1.0, "surface normal error {surface} deg");
 }
 
-/// Every `--method` writes the same contract files and records itself in the
-/// report; on the orthographic bump sample all recover the depth closely.
-#[test]
-fn every_method_writes_the_contract() {
-    let scratch = Scratch::new("outputs-methods");
+/// Writes the orthographic bump sample into `scratch/ortho` with `bini sample`.
+fn ortho_sample(scratch: &Scratch) -> PathBuf {
     let data = scratch.join("ortho");
     bini_ok([
         "sample".as_ref(),
@@ -314,6 +311,15 @@ fn every_method_writes_the_contract() {
         "-o".as_ref(),
         data.as_os_str(),
     ]);
+    data
+}
+
+/// Every `--method` writes the same contract files and records itself in the
+/// report; on the orthographic bump sample all recover the depth closely.
+#[test]
+fn every_method_writes_the_contract() {
+    let scratch = Scratch::new("outputs-methods");
+    let data = ortho_sample(&scratch);
     for method in ["bini", "poisson", "fc", "dct"] {
         let out = scratch.join(&format!("out-{method}"));
         let args: Vec<PathBuf> = vec![
@@ -350,15 +356,7 @@ fn every_method_writes_the_contract() {
 #[test]
 fn compare_runs_every_method() {
     let scratch = Scratch::new("outputs-compare");
-    let data = scratch.join("ortho");
-    bini_ok([
-        "sample".as_ref(),
-        "--surface".as_ref(),
-        "bumps".as_ref(),
-        "--ortho".as_ref(),
-        "-o".as_ref(),
-        data.as_os_str(),
-    ]);
+    let data = ortho_sample(&scratch);
     let pictures = scratch.join("pictures");
     let rows = stdout_json(&bini_ok([
         "compare".as_ref(),

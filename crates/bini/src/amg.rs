@@ -236,6 +236,17 @@ impl Csr {
         }
     }
 
+    /// `r = b - A x`.
+    fn residual(&mut self) {
+        for i in 0..self.n {
+            let mut v = self.b[i] - self.diag[i] * self.x[i];
+            for k in self.ptr[i]..self.ptr[i + 1] {
+                v -= self.val[k] * self.x[self.col[k] as usize];
+            }
+            self.r[i] = v;
+        }
+    }
+
     fn gauss_seidel(&mut self, backward: bool) {
         let n = self.n;
         let (ptr, col, val, b, inv, x) = (
@@ -280,13 +291,7 @@ fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, sca
         let head = &mut levels[0];
         head.saved.copy_from_slice(&head.x);
         head.saved_b.copy_from_slice(&head.b);
-        for i in 0..head.n {
-            let mut v = head.b[i] - head.diag[i] * head.x[i];
-            for k in head.ptr[i]..head.ptr[i + 1] {
-                v -= head.val[k] * head.x[head.col[k] as usize];
-            }
-            head.r[i] = v;
-        }
+        head.residual();
         std::mem::swap(&mut head.b, &mut head.r);
         cycle(levels, dense, depth, scale);
         let head = &mut levels[0];
@@ -307,13 +312,7 @@ fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64
     }
     head.x.fill(0.0);
     head.gauss_seidel(false);
-    for i in 0..head.n {
-        let mut v = head.b[i] - head.diag[i] * head.x[i];
-        for k in head.ptr[i]..head.ptr[i + 1] {
-            v -= head.val[k] * head.x[head.col[k] as usize];
-        }
-        head.r[i] = v;
-    }
+    head.residual();
     let next = &mut tail[0];
     next.b.fill(0.0);
     for i in 0..head.n {

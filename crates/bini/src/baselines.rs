@@ -129,16 +129,7 @@ fn fft2(
     } else {
         planner.plan_fft_forward(h)
     };
-    let mut col = vec![Complex::new(0.0, 0.0); h];
-    for c in 0..w {
-        for r in 0..h {
-            col[r] = data[r * w + c];
-        }
-        col_fft.process(&mut col);
-        for r in 0..h {
-            data[r * w + c] = col[r];
-        }
-    }
+    for_each_column(data, w, h, |col| col_fft.process(col));
 }
 
 /// DCT Poisson integration (Neumann boundaries on the rectangle, orthographic).
@@ -201,12 +192,22 @@ fn dct2_2d(planner: &mut DctPlanner<f64>, data: &mut [f64], w: usize, h: usize, 
     for r in data.chunks_exact_mut(w) {
         along(planner, r);
     }
-    let mut col = vec![0.0; h];
+    for_each_column(data, w, h, |col| along(planner, col));
+}
+
+/// Applies `f` to every column of a row-major `w x h` array (through a copy).
+fn for_each_column<T: Copy + Default>(
+    data: &mut [T],
+    w: usize,
+    h: usize,
+    mut f: impl FnMut(&mut [T]),
+) {
+    let mut col = vec![T::default(); h];
     for c in 0..w {
         for r in 0..h {
             col[r] = data[r * w + c];
         }
-        along(planner, &mut col);
+        f(&mut col);
         for r in 0..h {
             data[r * w + c] = col[r];
         }

@@ -117,13 +117,7 @@ pub fn integrate_method(
         }
         Method::FrankotChellappa | Method::Dct => {
             let t0 = Instant::now();
-            if mask.size() != normals.size() {
-                return Err(BiniError::SizeMismatch {
-                    what: "mask",
-                    normals: normals.size(),
-                    other: mask.size(),
-                });
-            }
+            check_mask_size(normals, mask)?;
             let (domain, excluded, grazing_kept) =
                 domain::domain(normals, mask, projection, params)?;
             let depth = if method == Method::Dct {
@@ -179,13 +173,7 @@ pub fn integrate_with_progress(
 ) -> Result<BiniOutput, BiniError> {
     let t_start = Instant::now();
     check_params(params)?;
-    if mask.size() != normals.size() {
-        return Err(BiniError::SizeMismatch {
-            what: "mask",
-            normals: normals.size(),
-            other: mask.size(),
-        });
-    }
+    check_mask_size(normals, mask)?;
     if let Some(prior) = &params.prior {
         if prior.depth.size() != normals.size() {
             return Err(BiniError::SizeMismatch {
@@ -369,6 +357,17 @@ fn solver_threads(requested: usize, n: usize) -> usize {
     }
     let available = std::thread::available_parallelism().map_or(1, |v| v.get());
     available.min(2).min(n / 8_192).max(1)
+}
+
+fn check_mask_size(normals: &NormalMap, mask: &Mask) -> Result<(), BiniError> {
+    if mask.size() != normals.size() {
+        return Err(BiniError::SizeMismatch {
+            what: "mask",
+            normals: normals.size(),
+            other: mask.size(),
+        });
+    }
+    Ok(())
 }
 
 fn check_params(p: &BiniParams) -> Result<(), BiniError> {

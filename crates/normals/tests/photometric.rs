@@ -87,6 +87,25 @@ fn mean_error_deg(est: &NormalMap, gt: &NormalMap, mask: &Mask) -> f64 {
     s / c as f64
 }
 
+/// Mean angular errors (degrees) of least squares and of the robust variant.
+fn plain_and_robust(
+    n: &NormalMap,
+    mask: &Mask,
+    l: &LightSet,
+    images: &[Grid<[f64; 3]>],
+) -> (f64, f64) {
+    let plain = photometric_stereo(images, l, mask, &PsParams::default()).unwrap();
+    let robust = PsParams {
+        robust: true,
+        ..PsParams::default()
+    };
+    let robust = photometric_stereo(images, l, mask, &robust).unwrap();
+    (
+        mean_error_deg(&plain.normals, n, mask),
+        mean_error_deg(&robust.normals, n, mask),
+    )
+}
+
 #[test]
 fn lambertian_without_shadows_is_exact() {
     let (n, mask) = sphere();
@@ -104,22 +123,7 @@ fn lambertian_without_shadows_is_exact() {
 fn robust_variant_handles_attached_shadows() {
     let (n, mask) = sphere();
     let l = lights();
-    let images = render(&n, &l, true, 0.0);
-    let plain = photometric_stereo(&images, &l, &mask, &PsParams::default()).unwrap();
-    let robust = photometric_stereo(
-        &images,
-        &l,
-        &mask,
-        &PsParams {
-            robust: true,
-            ..PsParams::default()
-        },
-    )
-    .unwrap();
-    let (ep, er) = (
-        mean_error_deg(&plain.normals, &n, &mask),
-        mean_error_deg(&robust.normals, &n, &mask),
-    );
+    let (ep, er) = plain_and_robust(&n, &mask, &l, &render(&n, &l, true, 0.0));
     println!("attached shadows: least squares {ep:.3} deg, robust {er:.3} deg");
     assert!(er < 0.5, "robust {er} deg");
 }
@@ -128,22 +132,7 @@ fn robust_variant_handles_attached_shadows() {
 fn robust_variant_beats_least_squares_on_highlights() {
     let (n, mask) = sphere();
     let l = lights();
-    let images = render(&n, &l, true, 0.6);
-    let plain = photometric_stereo(&images, &l, &mask, &PsParams::default()).unwrap();
-    let robust = photometric_stereo(
-        &images,
-        &l,
-        &mask,
-        &PsParams {
-            robust: true,
-            ..PsParams::default()
-        },
-    )
-    .unwrap();
-    let (ep, er) = (
-        mean_error_deg(&plain.normals, &n, &mask),
-        mean_error_deg(&robust.normals, &n, &mask),
-    );
+    let (ep, er) = plain_and_robust(&n, &mask, &l, &render(&n, &l, true, 0.6));
     println!("specular: least squares {ep:.3} deg, robust {er:.3} deg");
     assert!(er * 2.0 < ep, "robust {er} vs least squares {ep}");
 }
