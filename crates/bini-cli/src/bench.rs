@@ -18,8 +18,9 @@ pub struct BenchArgs {
     /// Folder with the reference's recorded numbers (bini-upstream.md).
     #[arg(long, default_value = "../shared/reference")]
     pub reference: PathBuf,
-    /// Modes to run.
-    #[arg(long, value_delimiter = ',', default_value = "reference,exact")]
+    /// Modes to run: the BiNI solver modes `reference` and `exact`, and `cc`
+    /// (continuous components; perspective objects only).
+    #[arg(long, value_delimiter = ',', default_value = "reference,exact,cc")]
     pub modes: Vec<String>,
     /// Only objects whose name contains one of these.
     #[arg(long, value_delimiter = ',')]
@@ -148,7 +149,9 @@ impl BenchArgs {
             "ref.MADE"
         );
         let mut rows = Vec::new();
-        let mut totals: Vec<(String, f64, f64, f64, usize)> = Vec::new();
+        // Per mode over DiLiGenT: process seconds, reference seconds, MADE,
+        // objects, integration seconds.
+        let mut totals: Vec<(String, f64, f64, f64, usize, f64)> = Vec::new();
         for (name, dir) in objects(&self.data)? {
             if !self.only.is_empty() && !self.only.iter().any(|o| name.contains(o.as_str())) {
                 continue;
@@ -162,14 +165,22 @@ impl BenchArgs {
                 .map(|(_, r)| r.clone())
                 .unwrap_or_default();
             for mode in &self.modes {
+                let perspective = dir.join("K.txt").exists();
+                if mode == "cc" && !perspective {
+                    continue;
+                }
                 let out = scratch.join(name.replace('/', "_")).join(mode);
                 let mut cmd = Command::new(&exe);
                 cmd.arg("integrate")
                     .arg(dir.join("normal_map.png"))
                     .arg("--mask")
-                    .arg(dir.join("mask.png"))
-                    .args(["--solver", mode, "--quiet", "--json", "-o"])
-                    .arg(&out);
+                    .arg(dir.join("mask.png"));
+                if mode == "cc" {
+                    cmd.args(["--method", "cc"]);
+                } else {
+                    cmd.args(["--solver", mode]);
+                }
+                cmd.args(["--quiet", "--json", "-o"]).arg(&out);
                 if dir.join("K.txt").exists() {
                     cmd.arg("--intrinsics").arg(dir.join("K.txt"));
                 }
@@ -197,6 +208,7 @@ impl BenchArgs {
                 let output = last.expect("at least one run");
                 let r: Value = serde_json::from_slice(&output.stdout)?;
                 let made = r["metrics"]["depth"]["made"].as_f64();
+                let integrate_s = r["seconds"]["integrate"].as_f64().unwrap_or(f64::NAN);
                 let peak = r["peak_memory_mib"].as_f64();
                 let fmt =
                     |v: Option<f64>, p: usize| v.map_or("-".to_string(), |v| format!("{v:.p$}"));
@@ -223,6 +235,7 @@ impl BenchArgs {
                             t.2 += rf.seconds.unwrap_or(0.0);
                             t.3 += made.unwrap_or(0.0);
                             t.4 += 1;
+                            t.5 += integrate_s;
                         }
                         None => totals.push((
                             mode.clone(),
@@ -230,20 +243,21 @@ impl BenchArgs {
                             rf.seconds.unwrap_or(0.0),
                             made.unwrap_or(0.0),
                             1,
+                            integrate_s,
                         )),
                     }
                 }
                 rows.push(serde_json::json!({
                     "object": name, "mode": mode, "pixels": r["pixels"], "iterations": r["iterations"],
-                    "energy": r["energy"], "seconds": seconds, "peak_memory_mib": peak, "made": made,
+                    "energy": r["energy"], "seconds": seconds, "integrate_seconds": integrate_s, "peak_memory_mib": peak, "made": made,
                     "reference": {"iterations": rf.iterations, "energy": rf.energy, "seconds": rf.seconds, "made": rf.made},
                 }));
                 let _ = std::fs::remove_dir_all(&out);
             }
         }
-        for (mode, s, rs, made, n) in &totals {
+        for (mode, s, rs, made, n, integrate_s) in &totals {
             println!(
-                "DiLiGenT ({n} objects), {mode}: {s:.3} s total vs reference {rs:.2} s ({:.2}x), mean MADE {:.3} mm",
+                "DiLiGenT ({n} objects), {mode}: {s:.3} s total ({integrate_s:.3} s integrating) vs reference {rs:.2} s ({:.2}x), mean MADE {:.3} mm",
                 rs / s,
                 made / *n as f64
             );

@@ -19,6 +19,8 @@ use crate::bench::objects;
 pub enum CompareMethod {
     /// Bilateral normal integration.
     Bini,
+    /// Continuous components (perspective only).
+    Cc,
     /// Poisson (equal weights).
     Poisson,
     /// Frankot-Chellappa (orthographic only).
@@ -31,6 +33,7 @@ impl CompareMethod {
     fn method(self) -> Method {
         match self {
             CompareMethod::Bini => Method::Bini,
+            CompareMethod::Cc => Method::Cc,
             CompareMethod::Poisson => Method::Poisson,
             CompareMethod::Fc => Method::FrankotChellappa,
             CompareMethod::Dct => Method::Dct,
@@ -43,8 +46,8 @@ impl CompareMethod {
 pub struct CompareArgs {
     /// Folder of objects in the BiNI layout (normal_map.png, mask.png, optional K.txt and depth_gt.npz), or one object folder.
     pub data: PathBuf,
-    /// Methods to run (the orthographic-only ones are skipped on perspective objects).
-    #[arg(long, value_delimiter = ',', value_enum, default_values_t = [CompareMethod::Bini, CompareMethod::Poisson, CompareMethod::Fc, CompareMethod::Dct])]
+    /// Methods to run (the orthographic-only ones are skipped on perspective objects, cc on orthographic ones).
+    #[arg(long, value_delimiter = ',', value_enum, default_values_t = [CompareMethod::Bini, CompareMethod::Cc, CompareMethod::Poisson, CompareMethod::Fc, CompareMethod::Dct])]
     pub methods: Vec<CompareMethod>,
     /// Folder for the per-object error pictures (`<object>_depth_error.png`).
     #[arg(long, short = 'o', default_value = "out/compare")]
@@ -98,7 +101,8 @@ impl CompareArgs {
             let mut panels = Vec::new();
             for &m in &self.methods {
                 let spectral = matches!(m, CompareMethod::Fc | CompareMethod::Dct);
-                if spectral && matches!(projection, Projection::Perspective(_)) {
+                let perspective = matches!(projection, Projection::Perspective(_));
+                if (spectral && perspective) || (m == CompareMethod::Cc && !perspective) {
                     continue;
                 }
                 let t0 = Instant::now();

@@ -26,6 +26,8 @@ pub enum FrameArg {
 pub enum MethodArg {
     /// Bilateral normal integration (Cao et al. 2022).
     Bini,
+    /// Continuous components (Milano et al. 2026): one scale per smooth component; needs --intrinsics.
+    Cc,
     /// Poisson integration: equal weights (k = 0), one exact solve.
     Poisson,
     /// Frankot-Chellappa: Fourier solve on the full rectangle (orthographic).
@@ -81,9 +83,9 @@ pub struct IntegrateArgs {
     /// Depth prior (npy/npz/exr, NaN = no prior) pulling the result toward known depths.
     #[arg(long)]
     pub depth_prior: Option<PathBuf>,
-    /// Weight lambda1 of the depth prior.
-    #[arg(long, default_value_t = 1e-4)]
-    pub lambda1: f64,
+    /// Weight of the depth prior: BiNI's lambda1 (default 1e-4) or, for cc, the weight of each prior pixel's log-depth residual against edge weights of about 1 (default 1).
+    #[arg(long, visible_alias = "prior-weight")]
+    pub lambda1: Option<f64>,
     /// Exclude pixels whose normal faces the camera less than this cosine (default: keep all, as the reference).
     #[arg(long)]
     pub min_facing_cos: Option<f64>,
@@ -276,7 +278,10 @@ impl IntegrateArgs {
         if let Some(prior) = &inputs.prior {
             params.prior = Some(DepthPrior {
                 depth: prior.clone(),
-                weight: self.lambda1,
+                weight: self.lambda1.unwrap_or(match self.method {
+                    MethodArg::Cc => relief_bini::DEFAULT_CC_PRIOR_WEIGHT,
+                    _ => relief_bini::DEFAULT_PRIOR_WEIGHT,
+                }),
             });
         }
 
@@ -295,6 +300,7 @@ impl IntegrateArgs {
         };
         let method = match self.method {
             MethodArg::Bini => relief_bini::Method::Bini,
+            MethodArg::Cc => relief_bini::Method::Cc,
             MethodArg::Poisson => relief_bini::Method::Poisson,
             MethodArg::Fc => relief_bini::Method::FrankotChellappa,
             MethodArg::Dct => relief_bini::Method::Dct,

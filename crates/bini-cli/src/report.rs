@@ -21,7 +21,7 @@ pub fn build(
         Projection::Orthographic { pixel_size } => json!({ "pixel_size": pixel_size }),
         Projection::Perspective(k) => json!({ "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy }),
     };
-    json!({
+    let mut report = json!({
         "tool": format!("bini {}", env!("CARGO_PKG_VERSION")),
         "normals": args.normals.display().to_string(),
         "width": w,
@@ -51,7 +51,15 @@ pub fn build(
         },
         "grazing_kept": info.grazing_kept,
         "mesh": { "vertices": mesh.vertex_count(), "triangles": mesh.triangle_count() },
-    })
+    });
+    if info.continuous_components > 0 {
+        report["cc"] = json!({
+            "initial_components": info.continuous_components,
+            "merges": info.merges,
+            "suspect_edges": info.suspect_edges,
+        });
+    }
+    report
 }
 
 fn angular_json(s: &AngularErrorStats) -> Value {

@@ -42,6 +42,9 @@ pub enum BiniError {
         "{0} integration is orthographic only: drop --intrinsics (or use --method bini or poisson)"
     )]
     NeedsOrthographic(&'static str),
+    /// A method that needs camera rays was given an orthographic projection.
+    #[error("{0} integration needs a perspective camera: give --intrinsics K.txt (or use --method bini or poisson)")]
+    NeedsCamera(&'static str),
     /// A parameter is out of range.
     #[error("invalid parameter: {0}")]
     InvalidParameter(String),
@@ -102,6 +105,13 @@ pub struct BiniInfo {
     pub seconds: Timings,
     /// Solver used.
     pub solver: Solver,
+    /// Continuous-components integration: initial components (0 otherwise).
+    pub continuous_components: usize,
+    /// Continuous-components integration: merge steps done.
+    pub merges: usize,
+    /// Continuous-components integration: edges whose predicted depth ratio
+    /// was out of range (kept as weak links).
+    pub suspect_edges: usize,
 }
 
 impl BiniInfo {

@@ -8,6 +8,11 @@
 //! iteratively reweighted least squares. Orthographic projection integrates
 //! depth, perspective integrates log-depth.
 //!
+//! Other methods share the output type: [`integrate_cc`] (continuous
+//! components, Milano et al. WACV 2026: one scale per smooth component,
+//! perspective only), Poisson and the spectral [`baselines`], all reachable
+//! through [`integrate_method`].
+//!
 //! Key items: [`integrate`], [`BiniParams`] (paper defaults), [`BiniOutput`]
 //! (depth, weights, [`BiniInfo`]), [`Solver`] (the reference inner solve or an
 //! exact one).
@@ -43,6 +48,7 @@
 
 mod amg;
 pub mod baselines;
+mod cc;
 mod domain;
 mod exact;
 mod info;
@@ -56,10 +62,11 @@ use std::time::Instant;
 use relief_geom::{Grid, Mask, NormalMap, Projection};
 
 pub use params::{
-    BiniParams, DepthPrior, Solver, DEFAULT_K, DEFAULT_MAX_ITER, DEFAULT_TOL,
-    REFERENCE_CG_MAX_ITER, REFERENCE_CG_TOL,
+    BiniParams, DepthPrior, Solver, DEFAULT_CC_PRIOR_WEIGHT, DEFAULT_K, DEFAULT_MAX_ITER,
+    DEFAULT_PRIOR_WEIGHT, DEFAULT_TOL, REFERENCE_CG_MAX_ITER, REFERENCE_CG_TOL,
 };
 
+pub use cc::{integrate_cc, CcParams};
 pub use info::{BiniError, BiniInfo, BiniOutput, Excluded, Progress, Timings, MIN_NORMAL_LENGTH};
 use problem::Problem;
 use stencil::Stencil;
@@ -73,6 +80,9 @@ pub enum Method {
     /// Poisson integration: BiNI's equations with equal weights (k = 0), one
     /// exact solve.
     Poisson,
+    /// Continuous components (Milano et al., WACV 2026; perspective only):
+    /// [`integrate_cc`].
+    Cc,
     /// Frankot-Chellappa (Fourier, periodic, orthographic): [`baselines::frankot_chellappa`].
     FrankotChellappa,
     /// DCT Poisson (cosine transform, Neumann, orthographic): [`baselines::dct_poisson`].
@@ -80,10 +90,11 @@ pub enum Method {
 }
 
 impl Method {
-    /// `"bini"`, `"poisson"`, `"fc"` or `"dct"`.
+    /// `"bini"`, `"cc"`, `"poisson"`, `"fc"` or `"dct"`.
     pub fn name(self) -> &'static str {
         match self {
             Method::Bini => "bini",
+            Method::Cc => "cc",
             Method::Poisson => "poisson",
             Method::FrankotChellappa => "fc",
             Method::Dct => "dct",
@@ -103,6 +114,15 @@ pub fn integrate_method(
 ) -> Result<BiniOutput, BiniError> {
     match method {
         Method::Bini => integrate_with_progress(normals, mask, projection, params, progress),
+        Method::Cc => {
+            let p = CcParams {
+                k: params.k,
+                min_facing_cos: params.min_facing_cos,
+                prior: params.prior.clone(),
+                ..CcParams::default()
+            };
+            integrate_cc(normals, mask, projection, &p, progress)
+        }
         Method::Poisson => {
             let p = BiniParams {
                 k: 0.0,

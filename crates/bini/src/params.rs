@@ -42,6 +42,13 @@ impl Solver {
     }
 }
 
+/// BiNI's prior weight lambda1 used by the CLI when none is given.
+pub const DEFAULT_PRIOR_WEIGHT: f64 = 1e-4;
+
+/// Continuous components' prior weight used by the CLI when none is given:
+/// one prior pixel counts as much as one edge.
+pub const DEFAULT_CC_PRIOR_WEIGHT: f64 = 1.0;
+
 /// A depth prior: known depths on some pixels pull the solution toward them.
 #[derive(Clone, Debug)]
 pub struct DepthPrior {

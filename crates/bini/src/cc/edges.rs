@@ -1,0 +1,178 @@
+//! The pixel graph of continuous-components integration: one edge per pair of
+//! 8-neighbours in the domain, each carrying the log depth ratio that the two
+//! tangent planes predict.
+//!
+//! # The ratio
+//!
+//! With `z`-normalised camera rays `r = K^-1 [u, v, 1]` a pixel's 3D point is
+//! `z r`, `z` its depth. The tangent plane at pixel `a` is
+//! `n_a . (X - z_a r_a) = 0`; it meets the ray `t r_m` through the midpoint of
+//! the two pixel centres (`r_m = (r_a + r_b) / 2`, since `K^-1` is affine in
+//! `u, v`) at `t = z_a (n_a . r_a) / (n_a . r_m)`. Asking both tangent planes
+//! to meet there gives
+//!
+//! `z_a / z_b = (n_a . r_m)(n_b . r_b) / ((n_a . r_a)(n_b . r_m))`,
+//!
+//! exact when `a` and `b` lie on one plane (then `n_a = n_b` and both sides
+//! describe the same point). The formula is homogeneous of degree 0 in `r_m`
+//! and of degree +1 / -1 in `r_a` / `r_b`, so with unit rays it gives the
+//! ratio of ray distances instead, and with `z = 1` rays (as here) the ratio of
+//! depths along the optical axis.
+
+use relief_geom::{dot3, Intrinsics};
+
+/// Forward neighbour offsets (dcol, drow): E, SE, S, SW. An edge is stored
+/// once, from its first pixel in row-major order.
+pub(crate) const FORWARD: [(isize, isize); 4] = [(1, 0), (1, 1), (0, 1), (-1, 1)];
+
+/// No edge in that direction.
+pub(crate) const NO_EDGE: u32 = u32::MAX;
+
+/// The pixel graph.
+pub(crate) struct Edges {
+    /// First endpoint (unknown index) of each edge.
+    pub a: Vec<u32>,
+    /// Second endpoint: `a`'s neighbour in direction `dir`.
+    pub b: Vec<u32>,
+    /// `ln(z_a / z_b)` predicted by the tangent planes.
+    pub log_ratio: Vec<f64>,
+    /// Both normals within the continuity angle and the ratio within range.
+    pub continuous: Vec<bool>,
+    /// Ratio outside `[1 / max_ratio, max_ratio]`: kept only as a weak link.
+    pub suspect: Vec<bool>,
+    /// Cosine between the two normals.
+    pub cos: Vec<f64>,
+    /// Edge per unknown and direction: `dirs[8 p + d]` for `d < 4` is the edge
+    /// from `p` in `FORWARD[d]`, for `d >= 4` the edge that reaches `p` from
+    /// the opposite side (from `p - FORWARD[d - 4]`).
+    pub dirs: Vec<u32>,
+}
+
+/// Counts of what the graph builder saw.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct EdgeCounts {
+    /// Edges with a non-positive or non-finite ratio (dropped).
+    pub invalid: usize,
+    /// Edges with a ratio outside the range (kept as weak links).
+    pub suspect: usize,
+}
+
+impl Edges {
+    /// Builds the graph over `pixels` (row-major grid indices of the domain,
+    /// ascending) with `index[grid] = unknown or u32::MAX`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        width: usize,
+        height: usize,
+        pixels: &[u32],
+        index: &[u32],
+        normals: &[[f64; 3]],
+        k: &Intrinsics,
+        cos_continuity: f64,
+        max_ratio: f64,
+    ) -> (Self, EdgeCounts) {
+        let n = pixels.len();
+        let cap = 4 * n;
+        let mut e = Edges {
+            a: Vec::with_capacity(cap),
+            b: Vec::with_capacity(cap),
+            log_ratio: Vec::with_capacity(cap),
+            continuous: Vec::with_capacity(cap),
+            suspect: Vec::with_capacity(cap),
+            cos: Vec::with_capacity(cap),
+            dirs: vec![NO_EDGE; 8 * n],
+        };
+        let mut counts = EdgeCounts::default();
+        let log_max = max_ratio.ln();
+        let ray = |g: usize| {
+            let (col, row) = ((g % width) as f64, (g / width) as f64);
+            [(col - k.cx) / k.fx, (row - k.cy) / k.fy, 1.0]
+        };
+        for (ia, &ga) in pixels.iter().enumerate() {
+            let ga = ga as usize;
+            let (col, row) = ((ga % width) as isize, (ga / width) as isize);
+            let (na, ra) = (normals[ia], ray(ga));
+            for (d, &(dc, dr)) in FORWARD.iter().enumerate() {
+                let (c2, r2) = (col + dc, row + dr);
+                if c2 < 0 || c2 >= width as isize || r2 >= height as isize {
+                    continue;
+                }
+                let gb = r2 as usize * width + c2 as usize;
+                let ib = index[gb];
+                if ib == u32::MAX {
+                    continue;
+                }
+                let nb = normals[ib as usize];
+                let rb = ray(gb);
+                let rm = [(ra[0] + rb[0]) * 0.5, (ra[1] + rb[1]) * 0.5, 1.0];
+                let ratio = (dot3(na, rm) * dot3(nb, rb)) / (dot3(na, ra) * dot3(nb, rm));
+                if !(ratio.is_finite() && ratio > 0.0) {
+                    counts.invalid += 1;
+                    continue;
+                }
+                let lw = ratio.ln();
+                let suspect = lw.abs() > log_max;
+                counts.suspect += suspect as usize;
+                let id = e.a.len() as u32;
+                e.a.push(ia as u32);
+                e.b.push(ib);
+                e.log_ratio.push(lw);
+                e.continuous
+                    .push(!suspect && dot3(na, nb) >= cos_continuity);
+                e.suspect.push(suspect);
+                e.cos.push(dot3(na, nb));
+                e.dirs[8 * ia + d] = id;
+                e.dirs[8 * ib as usize + 4 + d] = id;
+            }
+        }
+        (e, counts)
+    }
+
+    pub fn len(&self) -> usize {
+        self.a.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use relief_geom::normalize3;
+
+    #[test]
+    fn ratio_is_exact_on_a_plane() {
+        // Plane n . X = c seen by an off-centre camera: z(u, v) = c / (n . r).
+        let k = Intrinsics {
+            fx: 50.0,
+            fy: 60.0,
+            cx: 3.3,
+            cy: 1.7,
+        };
+        let n = normalize3([0.3, -0.2, -1.0]);
+        let c = -2.0;
+        let (w, h) = (6, 5);
+        let pixels: Vec<u32> = (0..(w * h) as u32).collect();
+        let index = pixels.clone();
+        let normals = vec![n; w * h];
+        let (e, counts) = Edges::new(w, h, &pixels, &index, &normals, &k, 0.99, 1.1);
+        assert_eq!(counts.invalid + counts.suspect, 0);
+        // 4-neighbour and diagonal edges: 5*5 + 4*4 + 6*4 + 4*5... count them.
+        assert_eq!(e.len(), (w - 1) * h + w * (h - 1) + 2 * (w - 1) * (h - 1));
+        let depth = |g: u32| {
+            let (col, row) = ((g as usize % w) as f64, (g as usize / w) as f64);
+            c / dot3(n, [(col - k.cx) / k.fx, (row - k.cy) / k.fy, 1.0])
+        };
+        for i in 0..e.len() {
+            let truth = (depth(e.a[i]) / depth(e.b[i])).ln();
+            assert!(
+                (e.log_ratio[i] - truth).abs() < 1e-14,
+                "edge {i}: {} vs {truth}",
+                e.log_ratio[i]
+            );
+            assert!(e.continuous[i]);
+        }
+        // Direction table: pixel 7 = (1, 1) has all eight edges.
+        assert!(e.dirs[8 * 7..8 * 8].iter().all(|&d| d != NO_EDGE));
+        assert_eq!(e.a[e.dirs[8 * 7] as usize], 7);
+        assert_eq!(e.b[e.dirs[8 * 7 + 4] as usize], 7);
+    }
+}

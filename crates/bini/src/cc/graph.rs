@@ -1,0 +1,585 @@
+//! Graph helpers for continuous-components integration: union-find and a
+//! Jacobi-preconditioned CG on a weighted graph Laplacian.
+
+/// Disjoint sets with path halving and union by size.
+pub(crate) struct UnionFind {
+    parent: Vec<u32>,
+    size: Vec<u32>,
+}
+
+impl UnionFind {
+    pub fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n as u32).collect(),
+            size: vec![1; n],
+        }
+    }
+
+    pub fn find(&mut self, mut x: u32) -> u32 {
+        while self.parent[x as usize] != x {
+            let p = self.parent[x as usize];
+            self.parent[x as usize] = self.parent[p as usize];
+            x = self.parent[x as usize];
+        }
+        x
+    }
+
+    /// Joins the sets of `a` and `b`; true when they were different.
+    pub fn union(&mut self, a: u32, b: u32) -> bool {
+        let (mut ra, mut rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return false;
+        }
+        if self.size[ra as usize] < self.size[rb as usize] {
+            std::mem::swap(&mut ra, &mut rb);
+        }
+        self.parent[rb as usize] = ra;
+        self.size[ra as usize] += self.size[rb as usize];
+        true
+    }
+
+    /// Dense labels `0..count` per element, in order of first appearance.
+    pub fn labels(&mut self) -> (Vec<u32>, usize) {
+        let n = self.parent.len();
+        let mut root_label = vec![u32::MAX; n];
+        let mut labels = vec![0u32; n];
+        let mut count = 0u32;
+        for i in 0..n {
+            let r = self.find(i as u32) as usize;
+            if root_label[r] == u32::MAX {
+                root_label[r] = count;
+                count += 1;
+            }
+            labels[i] = root_label[r];
+        }
+        (labels, count as usize)
+    }
+}
+
+/// A symmetric matrix `A = diag - sum_pairs w (e_i e_j' + e_j e_i')`: a
+/// weighted graph Laplacian plus whatever the caller adds on the diagonal.
+pub(crate) struct GraphSystem<'a> {
+    pub pairs: &'a [(u32, u32)],
+    pub weights: &'a [f64],
+    pub diag: &'a [f64],
+}
+
+impl GraphSystem<'_> {
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        for ((yi, &d), &xi) in y.iter_mut().zip(self.diag).zip(x) {
+            *yi = d * xi;
+        }
+        for (&(i, j), &w) in self.pairs.iter().zip(self.weights) {
+            let (i, j) = (i as usize, j as usize);
+            y[i] -= w * x[j];
+            y[j] -= w * x[i];
+        }
+    }
+}
+
+/// Jacobi-preconditioned CG for `A x = b` from the given `x`, until
+/// `|b - A x| <= tol |b|` or `max_iter`. Rows with a zero diagonal are left
+/// alone (isolated unknowns). A singular but consistent system (a Laplacian
+/// whose right-hand side sums to zero per connected part) converges as well.
+/// Returns (iterations, converged).
+pub(crate) fn cg(
+    a: &GraphSystem<'_>,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+) -> (usize, bool) {
+    let n = b.len();
+    let inv: Vec<f64> = a
+        .diag
+        .iter()
+        .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
+        .collect();
+    let mut r = vec![0.0; n];
+    a.apply(x, &mut r);
+    for ((ri, &bi), &m) in r.iter_mut().zip(b).zip(&inv) {
+        *ri = if m > 0.0 { bi - *ri } else { 0.0 };
+    }
+    let b_norm = b
+        .iter()
+        .zip(&inv)
+        .filter(|(_, &m)| m > 0.0)
+        .map(|(v, _)| v * v)
+        .sum::<f64>()
+        .sqrt();
+    let target = tol * b_norm;
+    let mut rr: f64 = r.iter().map(|v| v * v).sum();
+    if rr.sqrt() <= target || b_norm == 0.0 {
+        return (0, true);
+    }
+    let mut z: Vec<f64> = r.iter().zip(&inv).map(|(r, m)| r * m).collect();
+    let mut p = z.clone();
+    let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+    let mut q = vec![0.0; n];
+    for it in 1..=max_iter {
+        a.apply(&p, &mut q);
+        let pq: f64 = p.iter().zip(&q).map(|(a, b)| a * b).sum();
+        if pq <= 0.0 || !pq.is_finite() {
+            return (it, rr.sqrt() <= target);
+        }
+        let alpha = rz / pq;
+        rr = 0.0;
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * q[i];
+            rr += r[i] * r[i];
+        }
+        if rr.sqrt() <= target {
+            return (it, true);
+        }
+        let mut rz_new = 0.0;
+        for i in 0..n {
+            z[i] = r[i] * inv[i];
+            rz_new += r[i] * z[i];
+        }
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+    }
+    (max_iter, false)
+}
+
+/// A symmetric matrix `A = diag(d) - W` in compressed rows: `W` holds the
+/// (positive) edge weights, both triangles.
+struct Csr {
+    ptr: Vec<u32>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+    diag: Vec<f64>,
+}
+
+impl Csr {
+    /// From unique pairs `(i, j)`, `i != j`, with weights.
+    fn from_pairs(diag: Vec<f64>, pairs: &[(u32, u32)], weights: &[f64]) -> Self {
+        let n = diag.len();
+        let mut count = vec![0u32; n + 1];
+        for &(i, j) in pairs {
+            count[i as usize + 1] += 1;
+            count[j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        let ptr = count.clone();
+        let mut fill = count;
+        let m = ptr[n] as usize;
+        let (mut col, mut val) = (vec![0u32; m], vec![0.0; m]);
+        for (&(i, j), &w) in pairs.iter().zip(weights) {
+            for (a, b) in [(i, j), (j, i)] {
+                let k = fill[a as usize] as usize;
+                col[k] = b;
+                val[k] = w;
+                fill[a as usize] += 1;
+            }
+        }
+        Csr {
+            ptr,
+            col,
+            val,
+            diag,
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.diag.len()
+    }
+
+    fn row(&self, i: usize) -> std::ops::Range<usize> {
+        self.ptr[i] as usize..self.ptr[i + 1] as usize
+    }
+
+    /// One Gauss-Seidel sweep, forward or backward.
+    fn gauss_seidel(&self, b: &[f64], x: &mut [f64], forward: bool) {
+        let n = self.n();
+        for t in 0..n {
+            let i = if forward { t } else { n - 1 - t };
+            let d = self.diag[i];
+            if d <= 0.0 {
+                continue;
+            }
+            let mut s = b[i];
+            for k in self.row(i) {
+                s += self.val[k] * x[self.col[k] as usize];
+            }
+            x[i] = s / d;
+        }
+    }
+
+    fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
+        for i in 0..self.n() {
+            let mut s = b[i] - self.diag[i] * x[i];
+            for k in self.row(i) {
+                s += self.val[k] * x[self.col[k] as usize];
+            }
+            r[i] = s;
+        }
+    }
+}
+
+/// Pairwise-aggregation multigrid for graph Laplacians (plus diagonal), used
+/// as a symmetric preconditioner: one V-cycle with a forward Gauss-Seidel
+/// sweep before and a backward one after the coarse correction.
+pub(crate) struct Multigrid {
+    levels: Vec<Csr>,
+    /// Aggregate of each unknown of level `l` in level `l + 1`.
+    aggregates: Vec<Vec<u32>>,
+}
+
+/// Stop coarsening at this many unknowns.
+const COARSEST: usize = 32;
+
+impl Multigrid {
+    pub fn new(a: &GraphSystem<'_>) -> Self {
+        let mut levels = vec![Csr::from_pairs(a.diag.to_vec(), a.pairs, a.weights)];
+        let mut aggregates = Vec::new();
+        loop {
+            let fine = levels.last().unwrap();
+            let n = fine.n();
+            if n <= COARSEST {
+                break;
+            }
+            // Two rounds of pairwise matching: aggregates of about four.
+            let (agg1, nc1) = match_pairs(fine);
+            let mid = galerkin(fine, &agg1, nc1);
+            let (agg2, nc) = match_pairs(&mid);
+            let agg: Vec<u32> = agg1
+                .iter()
+                .map(|&c| if c == u32::MAX { c } else { agg2[c as usize] })
+                .collect();
+            if nc == 0 || nc * 10 > n * 9 {
+                break;
+            }
+            let coarse = galerkin(&mid, &agg2, nc);
+            aggregates.push(agg);
+            levels.push(coarse);
+        }
+        Multigrid { levels, aggregates }
+    }
+
+    /// `x = M^-1 r`.
+    pub fn apply(&self, r: &[f64], x: &mut [f64]) {
+        x.iter_mut().for_each(|v| *v = 0.0);
+        self.cycle(0, r, x);
+    }
+
+    fn cycle(&self, l: usize, b: &[f64], x: &mut [f64]) {
+        let a = &self.levels[l];
+        if l + 1 == self.levels.len() {
+            for _ in 0..8 {
+                a.gauss_seidel(b, x, true);
+                a.gauss_seidel(b, x, false);
+            }
+            return;
+        }
+        a.gauss_seidel(b, x, true);
+        let mut r = vec![0.0; a.n()];
+        a.residual(b, x, &mut r);
+        let agg = &self.aggregates[l];
+        let nc = self.levels[l + 1].n();
+        let mut bc = vec![0.0; nc];
+        for (i, &c) in agg.iter().enumerate() {
+            if c != u32::MAX {
+                bc[c as usize] += r[i];
+            }
+        }
+        let mut xc = vec![0.0; nc];
+        self.cycle(l + 1, &bc, &mut xc);
+        if l + 2 < self.levels.len() {
+            // Second coarse visit (W-cycle) on the coarse residual.
+            let ac = &self.levels[l + 1];
+            let mut rc = vec![0.0; nc];
+            ac.residual(&bc, &xc, &mut rc);
+            let mut dc = vec![0.0; nc];
+            self.cycle(l + 1, &rc, &mut dc);
+            for (x, d) in xc.iter_mut().zip(&dc) {
+                *x += d;
+            }
+        }
+        for (i, &c) in agg.iter().enumerate() {
+            if c != u32::MAX {
+                x[i] += xc[c as usize];
+            }
+        }
+        a.gauss_seidel(b, x, false);
+    }
+}
+
+/// Heavy-edge pairwise matching; an unknown left without a free neighbour
+/// joins its strongest neighbour's aggregate. Returns (aggregate per unknown,
+/// count).
+fn match_pairs(a: &Csr) -> (Vec<u32>, usize) {
+    let n = a.n();
+    let mut agg = vec![u32::MAX; n];
+    let mut count = 0u32;
+    for i in 0..n {
+        if agg[i] != u32::MAX || a.row(i).is_empty() {
+            // Isolated unknowns are solved exactly by the smoother and have
+            // no coarse counterpart.
+            continue;
+        }
+        let mut best = (0.0, usize::MAX);
+        for k in a.row(i) {
+            let j = a.col[k] as usize;
+            if agg[j] == u32::MAX && j != i && a.val[k] > best.0 {
+                best = (a.val[k], j);
+            }
+        }
+        agg[i] = count;
+        if best.1 != usize::MAX {
+            agg[best.1] = count;
+        }
+        count += 1;
+    }
+    // Singletons with neighbours join the strongest neighbour's aggregate.
+    let mut size = vec![0u32; count as usize];
+    for &c in agg.iter().filter(|&&c| c != u32::MAX) {
+        size[c as usize] += 1;
+    }
+    for i in 0..n {
+        if agg[i] == u32::MAX || size[agg[i] as usize] != 1 {
+            continue;
+        }
+        let mut best = (0.0, u32::MAX);
+        for k in a.row(i) {
+            if a.val[k] > best.0 {
+                best = (a.val[k], agg[a.col[k] as usize]);
+            }
+        }
+        if best.1 != u32::MAX {
+            size[agg[i] as usize] -= 1;
+            agg[i] = best.1;
+            size[best.1 as usize] += 1;
+        }
+    }
+    // Renumber densely.
+    let mut new = vec![u32::MAX; count as usize];
+    let mut nc = 0u32;
+    for c in agg.iter_mut().filter(|c| **c != u32::MAX) {
+        if new[*c as usize] == u32::MAX {
+            new[*c as usize] = nc;
+            nc += 1;
+        }
+        *c = new[*c as usize];
+    }
+    (agg, nc as usize)
+}
+
+/// `P' A P` for piecewise-constant `P`.
+fn galerkin(a: &Csr, agg: &[u32], nc: usize) -> Csr {
+    let mut diag = vec![0.0; nc];
+    for (i, &c) in agg.iter().enumerate() {
+        if c != u32::MAX {
+            diag[c as usize] += a.diag[i];
+        }
+    }
+    let mut entries: Vec<(u32, u32, f64)> = Vec::with_capacity(a.col.len() / 2);
+    for i in 0..a.n() {
+        let ci = agg[i];
+        for k in a.row(i) {
+            let j = a.col[k] as usize;
+            if j <= i {
+                continue;
+            }
+            let cj = agg[j];
+            let w = a.val[k];
+            if ci == cj {
+                diag[ci as usize] -= 2.0 * w;
+            } else {
+                entries.push((ci.min(cj), ci.max(cj), w));
+            }
+        }
+    }
+    entries.sort_unstable_by_key(|e| (e.0, e.1));
+    let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(entries.len());
+    let mut weights: Vec<f64> = Vec::with_capacity(entries.len());
+    for (i, j, w) in entries {
+        if pairs.last() == Some(&(i, j)) {
+            *weights.last_mut().unwrap() += w;
+        } else {
+            pairs.push((i, j));
+            weights.push(w);
+        }
+    }
+    // Round-off can leave a tiny negative diagonal on a pure-Laplacian block.
+    for d in &mut diag {
+        if *d < 0.0 {
+            *d = 0.0;
+        }
+    }
+    Csr::from_pairs(diag, &pairs, &weights)
+}
+
+/// CG preconditioned by [`Multigrid`] for `A x = b` from the given `x`,
+/// until `|b - A x| <= tol |b|` or `max_iter`. Returns (iterations, converged).
+pub(crate) fn mg_cg(
+    a: &GraphSystem<'_>,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+) -> (usize, bool) {
+    let n = b.len();
+    let mg = Multigrid::new(a);
+    let mut r = vec![0.0; n];
+    a.apply(x, &mut r);
+    for (ri, &bi) in r.iter_mut().zip(b) {
+        *ri = bi - *ri;
+    }
+    let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let target = tol * b_norm;
+    let mut rr: f64 = r.iter().map(|v| v * v).sum();
+    if rr.sqrt() <= target || b_norm == 0.0 {
+        return (0, true);
+    }
+    let mut z = vec![0.0; n];
+    mg.apply(&r, &mut z);
+    let mut p = z.clone();
+    let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+    let mut q = vec![0.0; n];
+    for it in 1..=max_iter {
+        a.apply(&p, &mut q);
+        let pq: f64 = p.iter().zip(&q).map(|(a, b)| a * b).sum();
+        if pq <= 0.0 || !pq.is_finite() {
+            return (it, rr.sqrt() <= target);
+        }
+        let alpha = rz / pq;
+        rr = 0.0;
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * q[i];
+            rr += r[i] * r[i];
+        }
+        if rr.sqrt() <= target {
+            return (it, true);
+        }
+        mg.apply(&r, &mut z);
+        let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+    }
+    (max_iter, false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn union_find_labels() {
+        let mut uf = UnionFind::new(6);
+        assert!(uf.union(0, 2));
+        assert!(uf.union(4, 2));
+        assert!(!uf.union(0, 4));
+        assert!(uf.union(1, 5));
+        let (labels, count) = uf.labels();
+        assert_eq!(count, 3);
+        assert_eq!(labels, vec![0, 1, 0, 2, 0, 1]);
+    }
+
+    #[test]
+    fn cg_solves_a_path_laplacian_up_to_its_gauge() {
+        // Path 0-1-2-3 with x_i - x_{i+1} = c_i, least squares; exact solution
+        // x = (3, 2, 0, -1) up to a constant for c = (1, 2, 1).
+        let pairs = [(0, 1), (1, 2), (2, 3)];
+        let w = [1.0; 3];
+        let c = [1.0, 2.0, 1.0];
+        let mut diag = vec![0.0; 4];
+        let mut b = vec![0.0; 4];
+        for (&(i, j), &ci) in pairs.iter().zip(&c) {
+            diag[i as usize] += 1.0;
+            diag[j as usize] += 1.0;
+            b[i as usize] += ci;
+            b[j as usize] -= ci;
+        }
+        let sys = GraphSystem {
+            pairs: &pairs,
+            weights: &w,
+            diag: &diag,
+        };
+        let mut x = vec![0.0; 4];
+        let (_, ok) = cg(&sys, &b, &mut x, 1e-12, 100);
+        assert!(ok);
+        for (&(i, j), &ci) in pairs.iter().zip(&c) {
+            assert!((x[i as usize] - x[j as usize] - ci).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn multigrid_cg_solves_a_grid_laplacian_with_loose_parts() {
+        // A 60 x 50 8-connected grid with random weights, a second small
+        // grid, an isolated unknown, and a right-hand side that sums to zero
+        // per part (a consistent singular system, as the fill gives).
+        let (w, h) = (60u32, 50u32);
+        let mut pairs = Vec::new();
+        let mut state = 7u64;
+        let mut rand = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let id = |c: u32, r: u32| r * w + c;
+        for r in 0..h {
+            for c in 0..w {
+                for (dc, dr) in [(1i32, 0i32), (1, 1), (0, 1), (-1, 1)] {
+                    let (c2, r2) = (c as i32 + dc, r as i32 + dr);
+                    if c2 >= 0 && c2 < w as i32 && r2 < h as i32 {
+                        pairs.push((id(c, r), id(c2 as u32, r2 as u32)));
+                    }
+                }
+            }
+        }
+        let n_big = (w * h) as usize;
+        for i in 0..9u32 {
+            pairs.push((n_big as u32 + i, n_big as u32 + i + 1));
+        }
+        let n = n_big + 11;
+        let weights: Vec<f64> = pairs.iter().map(|_| 0.1 + rand()).collect();
+        let mut diag = vec![0.0; n];
+        for (&(i, j), &wt) in pairs.iter().zip(&weights) {
+            diag[i as usize] += wt;
+            diag[j as usize] += wt;
+        }
+        let mut b: Vec<f64> = (0..n).map(|_| rand() - 0.5).collect();
+        for range in [0..n_big, n_big..n_big + 10] {
+            let mean = b[range.clone()].iter().sum::<f64>() / range.len() as f64;
+            b[range].iter_mut().for_each(|v| *v -= mean);
+        }
+        b[n - 1] = 0.0;
+        let sys = GraphSystem {
+            pairs: &pairs,
+            weights: &weights,
+            diag: &diag,
+        };
+        let mut x = vec![0.0; n];
+        let (iters, ok) = mg_cg(&sys, &b, &mut x, 1e-10, 500);
+        assert!(ok, "not converged after {iters}");
+        let mut jx = vec![0.0; n];
+        let (jacobi_iters, _) = cg(&sys, &b, &mut jx, 1e-10, 20_000);
+        println!("multigrid {iters} iterations, Jacobi {jacobi_iters}");
+        assert!(
+            iters * 5 < jacobi_iters,
+            "multigrid {iters} vs Jacobi {jacobi_iters}"
+        );
+        let mut ax = vec![0.0; n];
+        sys.apply(&x, &mut ax);
+        let res: f64 = ax
+            .iter()
+            .zip(&b)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(res <= 1e-9 * bn, "residual {res:.2e} of {bn:.2e}");
+    }
+}

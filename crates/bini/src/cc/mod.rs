@@ -1,0 +1,602 @@
+//! Normal integration with continuous components (Milano et al., "Towards
+//! Fast and Scalable Normal Integration using Continuous Components", WACV
+//! 2026), implemented from the paper's description.
+//!
+//! 1. **Edges.** Every pair of 8-neighbours in the domain carries the log
+//!    depth ratio that the two tangent planes predict (see [`edges`] for the
+//!    derivation; exact on planes). Ratios outside `[1/1.1, 1.1]` are suspect.
+//! 2. **Continuous components.** Edges whose normals differ by at most
+//!    [`CcParams::continuity_angle_rad`] are surely continuous; their
+//!    connected components are the initial components.
+//! 3. **Fill.** Inside each component, log depth up to a constant by least
+//!    squares over its continuous edges (a spanning-tree start, then CG
+//!    preconditioned by pairwise-aggregation multigrid).
+//! 4. **Scales.** One log scale per component, fitted to the edges between
+//!    components by IRLS: uniform weights in the first iteration and the first
+//!    after each merge, then BiNI-style bilateral weights times a soft outlier
+//!    factor `sigmoid(3.89 (-log10 |r| - 4))` (0.02 at |r| = 1e-3, 0.98 at
+//!    1e-5). Suspect edges enter with a fixed small weight.
+//! 5. **Merging.** Every [`CcParams::merge_every`] iterations, or once the
+//!    relative energy change is below [`CcParams::merge_tol`], each component
+//!    picks its crossing edge with the smallest |residual| and components
+//!    merge along the picks (Boruvka: the count at least halves). It ends when
+//!    no edge crosses between components.
+//!
+//! Only ray directions enter, so the method needs a camera: orthographic input
+//! is refused with [`BiniError::NeedsCamera`].
+
+pub(crate) mod edges;
+mod graph;
+
+use std::time::Instant;
+
+use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection};
+
+use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
+use edges::{Edges, NO_EDGE};
+use graph::{cg, mg_cg, GraphSystem, UnionFind};
+
+/// Parameters of continuous-components integration; `Default` gives the
+/// paper's DiLiGenT settings.
+#[derive(Clone, Debug)]
+pub struct CcParams {
+    /// Normals of two neighbours closer than this (radians) make a surely
+    /// continuous edge (3.5 degrees; the paper uses 2 for scenes).
+    pub continuity_angle_rad: f64,
+    /// Predicted depth ratios outside `[1 / max_ratio, max_ratio]` are
+    /// suspect (1.1).
+    pub max_ratio: f64,
+    /// Merge components at least every this many IRLS iterations (5).
+    pub merge_every: usize,
+    /// Merge as soon as the relative energy change falls below this (1e-3).
+    pub merge_tol: f64,
+    /// Relative residual tolerance of the inner (Jacobi) CG of the scale
+    /// solves (1e-6: the paper's 1e-3 relative to the right-hand side left the
+    /// low-frequency scale modes unsolved here, 4.1 mm MADE on buddha after
+    /// the first block against 0.17 mm).
+    pub cg_tol: f64,
+    /// Relative residual tolerance of the fill solve (1e-4).
+    pub fill_tol: f64,
+    /// Sharpness k of the bilateral weights (BiNI's 2).
+    pub k: f64,
+    /// Cap on IRLS iterations (300; DiLiGenT needs 20-35).
+    pub max_iter: usize,
+    /// Pixels whose normal faces the camera less than this cosine are
+    /// excluded (`None`: keep all, as BiNI).
+    pub min_facing_cos: Option<f64>,
+    /// Optional depth prior; its weight multiplies each prior pixel's squared
+    /// log-depth residual, against edge weights of about 1.
+    pub prior: Option<DepthPrior>,
+}
+
+/// Weight of a suspect edge (ratio out of range) relative to a normal one.
+const SUSPECT_WEIGHT: f64 = 1e-3;
+/// Cap on the inner CG iterations of any solve.
+const CG_MAX_ITER: usize = 20_000;
+
+impl Default for CcParams {
+    fn default() -> Self {
+        Self {
+            continuity_angle_rad: 3.5f64.to_radians(),
+            max_ratio: 1.1,
+            merge_every: 5,
+            merge_tol: 1e-3,
+            cg_tol: 1e-6,
+            fill_tol: 1e-4,
+            k: crate::DEFAULT_K,
+            max_iter: 300,
+            min_facing_cos: None,
+            prior: None,
+        }
+    }
+}
+
+/// Soft outlier factor of a log-depth residual.
+fn outlier_factor(r: f64) -> f64 {
+    let x = -(r.abs().max(1e-300)).log10() - 4.0;
+    1.0 / (1.0 + (-3.89 * x).exp())
+}
+
+fn sigmoid(x: f64, k: f64) -> f64 {
+    1.0 / (1.0 + (-k * x).exp())
+}
+
+/// Integrates `normals` (camera frame, facing the camera) over `mask` with
+/// continuous components; `progress` is called after every IRLS step.
+pub fn integrate_cc(
+    normals: &NormalMap,
+    mask: &Mask,
+    projection: &Projection,
+    params: &CcParams,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<BiniOutput, BiniError> {
+    let t_start = Instant::now();
+    let Projection::Perspective(k) = projection else {
+        return Err(BiniError::NeedsCamera("cc"));
+    };
+    check(params)?;
+    crate::check_mask_size(normals, mask)?;
+    if let Some(prior) = &params.prior {
+        if prior.depth.size() != normals.size() {
+            return Err(BiniError::SizeMismatch {
+                what: "depth prior",
+                normals: normals.size(),
+                other: prior.depth.size(),
+            });
+        }
+    }
+    let domain_params = BiniParams {
+        min_facing_cos: params.min_facing_cos,
+        ..BiniParams::default()
+    };
+    let (domain, excluded, grazing_kept) =
+        crate::domain::domain(normals, mask, projection, &domain_params)?;
+    let (w, h) = normals.size();
+    let mut index = vec![u32::MAX; w * h];
+    let mut pixels = Vec::with_capacity(domain.count());
+    for (g, &inside) in domain.as_slice().iter().enumerate() {
+        if inside {
+            index[g] = pixels.len() as u32;
+            pixels.push(g as u32);
+        }
+    }
+    let n = pixels.len();
+    let unit: Vec<[f64; 3]> = pixels
+        .iter()
+        .map(|&g| normalize3(normals.as_slice()[g as usize]))
+        .collect();
+    let (edges, counts) = Edges::new(
+        w,
+        h,
+        &pixels,
+        &index,
+        &unit,
+        k,
+        params.continuity_angle_rad.cos(),
+        params.max_ratio,
+    );
+    // Difference scale per pixel: BiNI's perspective equations are log-depth
+    // differences times about f * (facing cosine).
+    let focal = 0.5 * (k.fx + k.fy);
+    let scale2: Vec<f64> = pixels
+        .iter()
+        .zip(&unit)
+        .map(|(&g, &nv)| {
+            let s = focal * facing(k, w, g as usize, nv).max(0.0);
+            s * s
+        })
+        .collect();
+    let prior = prior_log(params.prior.as_ref(), &pixels);
+
+    // Initial components over the surely continuous edges.
+    let mut uf = UnionFind::new(n);
+    for e in 0..edges.len() {
+        if edges.continuous[e] {
+            uf.union(edges.a[e], edges.b[e]);
+        }
+    }
+    let (mut comp, mut n_comp) = uf.labels();
+    let t_fill = Instant::now();
+    let (mut f, fill_iters) = fill(&edges, &comp, params.fill_tol);
+    let mut timings = Timings {
+        setup: t_fill.duration_since(t_start).as_secs_f64(),
+        solve: t_fill.elapsed().as_secs_f64(),
+        ..Timings::default()
+    };
+    let mut info = BiniInfo {
+        initial_energy: f64::NAN,
+        pixels: n,
+        components: domain.components().1,
+        excluded,
+        grazing_kept,
+        solver: Solver::Reference,
+        continuous_components: n_comp,
+        suspect_edges: counts.suspect,
+        ..BiniInfo::default()
+    };
+    info.cg_iterations.push(fill_iters);
+
+    let mut s = vec![0.0; n_comp];
+    let mut crossing = crossing_edges(&edges, &comp, None);
+    let mut pairs = Pairs::new(&edges, &comp, &crossing);
+    let mut since_merge = 0usize;
+    let mut energy_prev = f64::INFINITY;
+    let mut u = f.clone();
+    let mut weights = Vec::new();
+    let mut iteration = 0;
+    while !crossing.is_empty() && iteration < params.max_iter {
+        iteration += 1;
+        since_merge += 1;
+        let t0 = Instant::now();
+        // Edge weights: uniform right after a merge, then bilateral times
+        // the soft outlier factor.
+        weights.clear();
+        weights.extend(crossing.iter().map(|&e| {
+            let e = e as usize;
+            let base = if edges.suspect[e] {
+                SUSPECT_WEIGHT
+            } else {
+                1.0
+            };
+            if since_merge == 1 {
+                base
+            } else {
+                let r = residual(&edges, &u, e);
+                base * bilateral(&edges, &u, &scale2, e, params.k) * outlier_factor(r)
+            }
+        }));
+        // The component system: sum_e W_e (s_A - s_B - c_e)^2 (+ prior).
+        let mut diag = vec![0.0; n_comp];
+        let mut rhs = vec![0.0; n_comp];
+        pairs.weights.iter_mut().for_each(|v| *v = 0.0);
+        for (j, &e) in crossing.iter().enumerate() {
+            let e = e as usize;
+            let (a, b) = (edges.a[e] as usize, edges.b[e] as usize);
+            let (ca, cb) = (comp[a] as usize, comp[b] as usize);
+            let wt = weights[j];
+            let c = edges.log_ratio[e] - f[a] + f[b];
+            diag[ca] += wt;
+            diag[cb] += wt;
+            rhs[ca] += wt * c;
+            rhs[cb] -= wt * c;
+            pairs.weights[pairs.of_edge[j] as usize] += wt;
+        }
+        if let Some((pv, lambda)) = &prior {
+            for i in 0..n {
+                if pv[i].is_finite() {
+                    let c = comp[i] as usize;
+                    diag[c] += lambda;
+                    rhs[c] += lambda * (pv[i] - f[i]);
+                }
+            }
+        }
+        // A tiny ridge keeps the gauge of each connected part determined.
+        for d in &mut diag {
+            *d *= 1.0 + 1e-12;
+        }
+        let t1 = Instant::now();
+        let sys = GraphSystem {
+            pairs: &pairs.ends,
+            weights: &pairs.weights,
+            diag: &diag,
+        };
+        let (cg_iters, cg_ok) = cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER);
+        let t2 = Instant::now();
+        for i in 0..n {
+            u[i] = f[i] + s[comp[i] as usize];
+        }
+        let mut energy: f64 = crossing
+            .iter()
+            .zip(&weights)
+            .map(|(&e, &wt)| {
+                let r = residual(&edges, &u, e as usize);
+                wt * r * r
+            })
+            .sum();
+        if let Some((pv, lambda)) = &prior {
+            energy += pv
+                .iter()
+                .zip(&u)
+                .filter(|(p, _)| p.is_finite())
+                .map(|(p, x)| lambda * (x - p) * (x - p))
+                .sum::<f64>();
+        }
+        let relative_change = if energy_prev.is_finite() && energy_prev > 0.0 {
+            (energy - energy_prev).abs() / energy_prev
+        } else {
+            f64::INFINITY
+        };
+        info.iterations = iteration;
+        info.energies.push(energy);
+        info.cg_iterations.push(cg_iters);
+        if !cg_ok {
+            info.cg_capped += 1;
+        }
+        progress(&Progress {
+            iteration,
+            max_iter: params.max_iter,
+            energy,
+            relative_change,
+            cg_iterations: cg_iters,
+        });
+        energy_prev = energy;
+        if since_merge >= params.merge_every
+            || (since_merge >= 2 && relative_change < params.merge_tol)
+        {
+            let (relabel, count) = boruvka(&edges, &comp, n_comp, &crossing, &u);
+            for i in 0..n {
+                f[i] = u[i];
+                comp[i] = relabel[comp[i] as usize];
+            }
+            n_comp = count;
+            s = vec![0.0; n_comp];
+            crossing = crossing_edges(&edges, &comp, Some(&crossing));
+            pairs = Pairs::new(&edges, &comp, &crossing);
+            since_merge = 0;
+            energy_prev = f64::INFINITY;
+            info.merges += 1;
+        }
+        timings.assemble += (t1 - t0).as_secs_f64();
+        timings.solve += (t2 - t1).as_secs_f64();
+        timings.weights += t2.elapsed().as_secs_f64();
+    }
+    // Converged: every component merged into one per connected part.
+    info.converged = crossing.is_empty() && info.cg_capped == 0;
+
+    // Gauge per connected part of the edge graph (see the crate docs).
+    let mut guf = UnionFind::new(n);
+    for e in 0..edges.len() {
+        guf.union(edges.a[e], edges.b[e]);
+    }
+    let (part, n_part) = guf.labels();
+    let mut sums = vec![(0.0f64, 0usize, false); n_part];
+    for i in 0..n {
+        let p = &mut sums[part[i] as usize];
+        p.0 += u[i];
+        p.1 += 1;
+        if prior.as_ref().is_some_and(|(pv, _)| pv[i].is_finite()) {
+            p.2 = true;
+        }
+    }
+    let mut depth = Grid::filled(w, h, f64::NAN);
+    let mut wv = Grid::filled(w, h, f64::NAN);
+    let mut wh = Grid::filled(w, h, f64::NAN);
+    let diff = |d: usize, i: usize| {
+        let e = edges.dirs[8 * i + d];
+        if e == NO_EDGE {
+            0.0
+        } else {
+            residual(&edges, &u, e as usize)
+        }
+    };
+    for i in 0..n {
+        let (sum, count, has_prior) = sums[part[i] as usize];
+        let ui = if has_prior {
+            u[i]
+        } else {
+            u[i] - sum / count as f64
+        };
+        let g = pixels[i] as usize;
+        depth.as_mut_slice()[g] = ui.exp();
+        // BiNI's convention: weight of the "up" / "right" equation, from the
+        // final residuals of the four 4-neighbour edges.
+        let (right, down, left, up) = (diff(0, i), diff(2, i), diff(4, i), diff(6, i));
+        wv.as_mut_slice()[g] = sigmoid(scale2[i] * (down * down - up * up), params.k);
+        wh.as_mut_slice()[g] = sigmoid(scale2[i] * (left * left - right * right), params.k);
+    }
+    timings.total = t_start.elapsed().as_secs_f64();
+    info.seconds = timings;
+    Ok(BiniOutput {
+        depth,
+        weights_vertical: wv,
+        weights_horizontal: wh,
+        domain,
+        info,
+    })
+}
+
+/// Boruvka step: each component joins the one across its crossing edge with
+/// the smallest |residual| (suspect edges last). Returns the new label of
+/// each old component and the new count.
+fn boruvka(
+    edges: &Edges,
+    comp: &[u32],
+    n_comp: usize,
+    crossing: &[u32],
+    u: &[f64],
+) -> (Vec<u32>, usize) {
+    let mut best = vec![(f64::INFINITY, u32::MAX); n_comp];
+    for &e in crossing {
+        let ei = e as usize;
+        let r = residual(edges, u, ei).abs();
+        let r = if edges.suspect[ei] { r + 1e3 } else { r };
+        for c in [comp[edges.a[ei] as usize], comp[edges.b[ei] as usize]] {
+            let slot = &mut best[c as usize];
+            if r < slot.0 {
+                *slot = (r, e);
+            }
+        }
+    }
+    let mut cuf = UnionFind::new(n_comp);
+    for &(_, e) in &best {
+        if e != u32::MAX {
+            let e = e as usize;
+            cuf.union(comp[edges.a[e] as usize], comp[edges.b[e] as usize]);
+        }
+    }
+    cuf.labels()
+}
+
+fn check(p: &CcParams) -> Result<(), BiniError> {
+    let bad = |m: String| Err(BiniError::InvalidParameter(m));
+    if !(p.continuity_angle_rad.is_finite() && p.continuity_angle_rad >= 0.0) {
+        return bad(format!(
+            "continuity angle must be finite and >= 0, got {}",
+            p.continuity_angle_rad
+        ));
+    }
+    if !(p.max_ratio.is_finite() && p.max_ratio > 1.0) {
+        return bad(format!("max_ratio must be > 1, got {}", p.max_ratio));
+    }
+    if p.merge_every == 0 || p.max_iter == 0 {
+        return bad("merge_every and max_iter must be at least 1".into());
+    }
+    for (name, v) in [("cg_tol", p.cg_tol), ("fill_tol", p.fill_tol)] {
+        if !(v > 0.0 && v < 1.0) {
+            return bad(format!("{name} must be in (0, 1), got {v}"));
+        }
+    }
+    if !(p.k.is_finite() && p.k >= 0.0) {
+        return bad(format!("k must be finite and >= 0, got {}", p.k));
+    }
+    if let Some(pr) = &p.prior {
+        if !(pr.weight.is_finite() && pr.weight > 0.0) {
+            return bad(format!(
+                "prior weight must be finite and > 0, got {}",
+                pr.weight
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Cosine between the normal and the direction toward the camera.
+fn facing(k: &Intrinsics, width: usize, g: usize, n: [f64; 3]) -> f64 {
+    let (col, row) = ((g % width) as f64, (g / width) as f64);
+    let r = normalize3([(col - k.cx) / k.fx, (row - k.cy) / k.fy, 1.0]);
+    -dot3(n, r)
+}
+
+/// Prior log-depths per unknown (NaN where none) and the weight, if any.
+fn prior_log(prior: Option<&DepthPrior>, pixels: &[u32]) -> Option<(Vec<f64>, f64)> {
+    let pr = prior?;
+    let v: Vec<f64> = pixels
+        .iter()
+        .map(|&g| {
+            let d = pr.depth.as_slice()[g as usize];
+            if d > 0.0 && d.is_finite() {
+                d.ln()
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    v.iter().any(|x| x.is_finite()).then_some((v, pr.weight))
+}
+
+#[inline]
+fn residual(edges: &Edges, u: &[f64], e: usize) -> f64 {
+    u[edges.a[e] as usize] - u[edges.b[e] as usize] - edges.log_ratio[e]
+}
+
+/// BiNI's bilateral weight of edge `e`, from log-depth differences (BiNI
+/// weighs by the differences of the current depth, not by residuals): the sum
+/// of its two endpoints' one-sided weights, each
+/// `sigmoid(k s^2 (d_opposite^2 - d^2))` with `d` the log-depth difference
+/// along the edge and `d_opposite` along the edge on the far side of that
+/// endpoint (0.5 when there is none); `s` is the pixel's focal length times
+/// facing cosine, the scale of BiNI's perspective equations.
+fn bilateral(edges: &Edges, u: &[f64], scale2: &[f64], e: usize, k: f64) -> f64 {
+    let d = (0..4)
+        .find(|&d| edges.dirs[8 * edges.a[e] as usize + d] == e as u32)
+        .expect("edge is in its first pixel's table");
+    let diff = |e: usize| u[edges.a[e] as usize] - u[edges.b[e] as usize];
+    let de = diff(e);
+    let side = |p: usize, opposite: u32| {
+        if opposite == NO_EDGE {
+            0.5
+        } else {
+            let dopp = diff(opposite as usize);
+            sigmoid(scale2[p] * (dopp * dopp - de * de), k)
+        }
+    };
+    let (a, b) = (edges.a[e] as usize, edges.b[e] as usize);
+    side(a, edges.dirs[8 * a + 4 + d]) + side(b, edges.dirs[8 * b + d])
+}
+
+/// Edges whose endpoints lie in different components (from `from` or all).
+fn crossing_edges(edges: &Edges, comp: &[u32], from: Option<&[u32]>) -> Vec<u32> {
+    let keep = |e: u32| comp[edges.a[e as usize] as usize] != comp[edges.b[e as usize] as usize];
+    match from {
+        Some(list) => list.iter().copied().filter(|&e| keep(e)).collect(),
+        None => (0..edges.len() as u32).filter(|&e| keep(e)).collect(),
+    }
+}
+
+/// The distinct component pairs of the crossing edges.
+struct Pairs {
+    ends: Vec<(u32, u32)>,
+    weights: Vec<f64>,
+    of_edge: Vec<u32>,
+}
+
+impl Pairs {
+    fn new(edges: &Edges, comp: &[u32], crossing: &[u32]) -> Self {
+        let key = |e: u32| {
+            let (ca, cb) = (
+                comp[edges.a[e as usize] as usize],
+                comp[edges.b[e as usize] as usize],
+            );
+            (ca.min(cb), ca.max(cb))
+        };
+        let mut order: Vec<u32> = (0..crossing.len() as u32).collect();
+        order.sort_unstable_by_key(|&j| key(crossing[j as usize]));
+        let mut ends = Vec::new();
+        let mut of_edge = vec![0u32; crossing.len()];
+        for &j in &order {
+            let kj = key(crossing[j as usize]);
+            if ends.last() != Some(&kj) {
+                ends.push(kj);
+            }
+            of_edge[j as usize] = (ends.len() - 1) as u32;
+        }
+        let weights = vec![0.0; ends.len()];
+        Self {
+            ends,
+            weights,
+            of_edge,
+        }
+    }
+}
+
+/// Log depth per pixel, up to one constant per component, from the
+/// continuous edges: a breadth-first spanning-tree start refined by CG on
+/// the components' Laplacian. Returns the values and the CG iterations.
+fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
+    let n = comp.len();
+    let mut f = vec![0.0; n];
+    let mut seen = vec![false; n];
+    let mut queue = std::collections::VecDeque::new();
+    for root in 0..n {
+        if seen[root] {
+            continue;
+        }
+        seen[root] = true;
+        queue.push_back(root);
+        while let Some(p) = queue.pop_front() {
+            for d in 0..8 {
+                let e = edges.dirs[8 * p + d];
+                if e == NO_EDGE || !edges.continuous[e as usize] {
+                    continue;
+                }
+                let e = e as usize;
+                // u_a - u_b = log_ratio.
+                let (q, value) = if d < 4 {
+                    (edges.b[e] as usize, f[p] - edges.log_ratio[e])
+                } else {
+                    (edges.a[e] as usize, f[p] + edges.log_ratio[e])
+                };
+                if !seen[q] {
+                    seen[q] = true;
+                    f[q] = value;
+                    queue.push_back(q);
+                }
+            }
+        }
+    }
+    let mut ends = Vec::new();
+    let mut diag = vec![0.0; n];
+    let mut rhs = vec![0.0; n];
+    for e in 0..edges.len() {
+        if !edges.continuous[e] {
+            continue;
+        }
+        let (a, b) = (edges.a[e], edges.b[e]);
+        ends.push((a, b));
+        diag[a as usize] += 1.0;
+        diag[b as usize] += 1.0;
+        rhs[a as usize] += edges.log_ratio[e];
+        rhs[b as usize] -= edges.log_ratio[e];
+    }
+    for d in &mut diag {
+        *d *= 1.0 + 1e-12;
+    }
+    let weights = vec![1.0; ends.len()];
+    let sys = GraphSystem {
+        pairs: &ends,
+        weights: &weights,
+        diag: &diag,
+    };
+    let (iters, _) = mg_cg(&sys, &rhs, &mut f, tol, CG_MAX_ITER);
+    (f, iters)
+}
