@@ -194,15 +194,7 @@ pub fn integrate_with_progress(
     let t_start = Instant::now();
     check_params(params)?;
     check_mask_size(normals, mask)?;
-    if let Some(prior) = &params.prior {
-        if prior.depth.size() != normals.size() {
-            return Err(BiniError::SizeMismatch {
-                what: "depth prior",
-                normals: normals.size(),
-                other: prior.depth.size(),
-            });
-        }
-    }
+    check_prior(normals, params.prior.as_ref())?;
     let (domain, excluded, grazing_kept) = domain::domain(normals, mask, projection, params)?;
     let (labels, components) = domain.components();
     let problem = Problem::new(normals, &domain, projection);
@@ -390,11 +382,40 @@ fn check_mask_size(normals: &NormalMap, mask: &Mask) -> Result<(), BiniError> {
     Ok(())
 }
 
+/// A prior the size of the normal map, with a finite positive weight.
+fn check_prior(normals: &NormalMap, prior: Option<&DepthPrior>) -> Result<(), BiniError> {
+    let Some(pr) = prior else {
+        return Ok(());
+    };
+    if pr.depth.size() != normals.size() {
+        return Err(BiniError::SizeMismatch {
+            what: "depth prior",
+            normals: normals.size(),
+            other: pr.depth.size(),
+        });
+    }
+    if !(pr.weight.is_finite() && pr.weight > 0.0) {
+        return Err(BiniError::InvalidParameter(format!(
+            "prior weight must be finite and > 0, got {}",
+            pr.weight
+        )));
+    }
+    Ok(())
+}
+
+/// The bilateral sharpness k: finite and >= 0.
+fn check_k(k: f64) -> Result<(), BiniError> {
+    if !(k.is_finite() && k >= 0.0) {
+        return Err(BiniError::InvalidParameter(format!(
+            "k must be finite and >= 0, got {k}"
+        )));
+    }
+    Ok(())
+}
+
 fn check_params(p: &BiniParams) -> Result<(), BiniError> {
     let bad = |m: String| Err(BiniError::InvalidParameter(m));
-    if !(p.k.is_finite() && p.k >= 0.0) {
-        return bad(format!("k must be finite and >= 0, got {}", p.k));
-    }
+    check_k(p.k)?;
     if !(p.tol.is_finite() && p.tol >= 0.0) {
         return bad(format!("tol must be finite and >= 0, got {}", p.tol));
     }
@@ -403,14 +424,6 @@ fn check_params(p: &BiniParams) -> Result<(), BiniError> {
     }
     if !(p.cg_tol > 0.0 && p.cg_tol < 1.0) {
         return bad(format!("cg_tol must be in (0, 1), got {}", p.cg_tol));
-    }
-    if let Some(pr) = &p.prior {
-        if !(pr.weight.is_finite() && pr.weight > 0.0) {
-            return bad(format!(
-                "prior weight must be finite and > 0, got {}",
-                pr.weight
-            ));
-        }
     }
     Ok(())
 }

@@ -89,22 +89,50 @@ pub(crate) fn cg(
     tol: f64,
     max_iter: usize,
 ) -> (usize, bool) {
-    let n = b.len();
     let inv: Vec<f64> = a
         .diag
         .iter()
         .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
         .collect();
+    pcg(a, b, x, tol, max_iter, |r, z| {
+        for ((zi, ri), m) in z.iter_mut().zip(r).zip(&inv) {
+            *zi = ri * m;
+        }
+    })
+}
+
+/// CG preconditioned by [`Multigrid`], as [`cg`] otherwise.
+pub(crate) fn mg_cg(
+    a: &GraphSystem<'_>,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+) -> (usize, bool) {
+    let mg = Multigrid::new(a);
+    pcg(a, b, x, tol, max_iter, |r, z| mg.apply(r, z))
+}
+
+/// Preconditioned CG; `precondition(r, z)` writes `z = M^-1 r`. Rows with a
+/// zero diagonal are left alone and do not count in `|b|`.
+fn pcg(
+    a: &GraphSystem<'_>,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+    precondition: impl Fn(&[f64], &mut [f64]),
+) -> (usize, bool) {
+    let n = b.len();
+    let active = |i: usize| a.diag[i] > 0.0;
     let mut r = vec![0.0; n];
     a.apply(x, &mut r);
-    for ((ri, &bi), &m) in r.iter_mut().zip(b).zip(&inv) {
-        *ri = if m > 0.0 { bi - *ri } else { 0.0 };
+    for (i, (ri, &bi)) in r.iter_mut().zip(b).enumerate() {
+        *ri = if active(i) { bi - *ri } else { 0.0 };
     }
-    let b_norm = b
-        .iter()
-        .zip(&inv)
-        .filter(|(_, &m)| m > 0.0)
-        .map(|(v, _)| v * v)
+    let b_norm = (0..n)
+        .filter(|&i| active(i))
+        .map(|i| b[i] * b[i])
         .sum::<f64>()
         .sqrt();
     let target = tol * b_norm;
@@ -112,7 +140,8 @@ pub(crate) fn cg(
     if rr.sqrt() <= target || b_norm == 0.0 {
         return (0, true);
     }
-    let mut z: Vec<f64> = r.iter().zip(&inv).map(|(r, m)| r * m).collect();
+    let mut z = vec![0.0; n];
+    precondition(&r, &mut z);
     let mut p = z.clone();
     let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
     let mut q = vec![0.0; n];
@@ -132,11 +161,8 @@ pub(crate) fn cg(
         if rr.sqrt() <= target {
             return (it, true);
         }
-        let mut rz_new = 0.0;
-        for i in 0..n {
-            z[i] = r[i] * inv[i];
-            rz_new += r[i] * z[i];
-        }
+        precondition(&r, &mut z);
+        let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
         let beta = rz_new / rz;
         rz = rz_new;
         for i in 0..n {
@@ -414,60 +440,6 @@ fn galerkin(a: &Csr, agg: &[u32], nc: usize) -> Csr {
         }
     }
     Csr::from_pairs(diag, &pairs, &weights)
-}
-
-/// CG preconditioned by [`Multigrid`] for `A x = b` from the given `x`,
-/// until `|b - A x| <= tol |b|` or `max_iter`. Returns (iterations, converged).
-pub(crate) fn mg_cg(
-    a: &GraphSystem<'_>,
-    b: &[f64],
-    x: &mut [f64],
-    tol: f64,
-    max_iter: usize,
-) -> (usize, bool) {
-    let n = b.len();
-    let mg = Multigrid::new(a);
-    let mut r = vec![0.0; n];
-    a.apply(x, &mut r);
-    for (ri, &bi) in r.iter_mut().zip(b) {
-        *ri = bi - *ri;
-    }
-    let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let target = tol * b_norm;
-    let mut rr: f64 = r.iter().map(|v| v * v).sum();
-    if rr.sqrt() <= target || b_norm == 0.0 {
-        return (0, true);
-    }
-    let mut z = vec![0.0; n];
-    mg.apply(&r, &mut z);
-    let mut p = z.clone();
-    let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-    let mut q = vec![0.0; n];
-    for it in 1..=max_iter {
-        a.apply(&p, &mut q);
-        let pq: f64 = p.iter().zip(&q).map(|(a, b)| a * b).sum();
-        if pq <= 0.0 || !pq.is_finite() {
-            return (it, rr.sqrt() <= target);
-        }
-        let alpha = rz / pq;
-        rr = 0.0;
-        for i in 0..n {
-            x[i] += alpha * p[i];
-            r[i] -= alpha * q[i];
-            rr += r[i] * r[i];
-        }
-        if rr.sqrt() <= target {
-            return (it, true);
-        }
-        mg.apply(&r, &mut z);
-        let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-        let beta = rz_new / rz;
-        rz = rz_new;
-        for i in 0..n {
-            p[i] = z[i] + beta * p[i];
-        }
-    }
-    (max_iter, false)
 }
 
 #[cfg(test)]

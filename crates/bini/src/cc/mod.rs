@@ -116,15 +116,7 @@ pub fn integrate_cc(
     };
     check(params)?;
     crate::check_mask_size(normals, mask)?;
-    if let Some(prior) = &params.prior {
-        if prior.depth.size() != normals.size() {
-            return Err(BiniError::SizeMismatch {
-                what: "depth prior",
-                normals: normals.size(),
-                other: prior.depth.size(),
-            });
-        }
-    }
+    crate::check_prior(normals, params.prior.as_ref())?;
     let domain_params = BiniParams {
         min_facing_cos: params.min_facing_cos,
         ..BiniParams::default()
@@ -426,18 +418,7 @@ fn check(p: &CcParams) -> Result<(), BiniError> {
             return bad(format!("{name} must be in (0, 1), got {v}"));
         }
     }
-    if !(p.k.is_finite() && p.k >= 0.0) {
-        return bad(format!("k must be finite and >= 0, got {}", p.k));
-    }
-    if let Some(pr) = &p.prior {
-        if !(pr.weight.is_finite() && pr.weight > 0.0) {
-            return bad(format!(
-                "prior weight must be finite and > 0, got {}",
-                pr.weight
-            ));
-        }
-    }
-    Ok(())
+    crate::check_k(p.k)
 }
 
 /// Cosine between the normal and the direction toward the camera.
