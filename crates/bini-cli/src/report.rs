@@ -57,6 +57,7 @@ pub fn build(
             "initial_components": info.continuous_components,
             "merges": info.merges,
             "suspect_edges": info.suspect_edges,
+            "refine_cg_iterations": info.refine_cg_iterations,
         });
     }
     report

@@ -3,10 +3,12 @@
 //! recorded in `shared/reference/continuous-components.md` (MADE in mm,
 //! the authors' code could not run), and goblet with a sparse depth prior.
 //!
-//! Measured with this build (MADE mm, port in brackets): bear 0.039 (0.017),
-//! buddha 0.174 (0.119), cat 0.063 (0.041), cow 0.085 (0.091), goblet 2.19
-//! (9.501), pot1 0.417 (0.392), pot2 0.135 (0.134), reading 0.097 (0.105);
-//! mean without goblet 0.144 (0.128).
+//! Measured with this build (MADE mm, port in brackets): bear 0.018 (0.017),
+//! buddha 0.167 (0.119), cat 0.039 (0.041), cow 0.078 (0.091), goblet 2.20
+//! (9.501), pot1 0.423 (0.392), pot2 0.126 (0.134), reading 0.090 (0.105);
+//! mean without goblet 0.134 (0.128). Without the final refinement
+//! (`refine_iterations = 0`, the paper's method as described) bear was 0.039,
+//! cat 0.063 and buddha 0.174: five within 10 %.
 
 mod common;
 
@@ -28,14 +30,14 @@ const PORT_MADE: [(&str, f64); 8] = [
 /// the IRLS path (the merge decisions are discrete): each object at most
 /// this many times its measured MADE.
 const MEASURED_MADE: [(&str, f64); 8] = [
-    ("bear", 0.039),
-    ("buddha", 0.174),
-    ("cat", 0.063),
-    ("cow", 0.085),
-    ("goblet", 2.19),
-    ("pot1", 0.417),
-    ("pot2", 0.135),
-    ("reading", 0.097),
+    ("bear", 0.018),
+    ("buddha", 0.167),
+    ("cat", 0.039),
+    ("cow", 0.078),
+    ("goblet", 2.20),
+    ("pot1", 0.423),
+    ("pot2", 0.126),
+    ("reading", 0.090),
 ];
 const HEADROOM: f64 = 1.15;
 
@@ -81,9 +83,8 @@ fn diligent_made_against_the_port() {
     let mean = sum_without_goblet / 7.0;
     println!("{within} of 8 within 10 % of the port; mean without goblet {mean:.4} mm");
     assert!(mean < 0.15, "mean MADE without goblet {mean:.4} mm");
-    // The issue asks for six; this build reaches five (cow, goblet, pot1,
-    // pot2, reading): see the note on issue 5.
-    assert!(within >= 5, "only {within} objects within 10 % of the port");
+    // The issue asks for six; this build reaches seven (all but buddha).
+    assert!(within >= 6, "only {within} objects within 10 % of the port");
 }
 
 #[test]

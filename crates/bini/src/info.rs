@@ -112,6 +112,9 @@ pub struct BiniInfo {
     /// Continuous-components integration: edges whose predicted depth ratio
     /// was out of range (kept as weak links).
     pub suspect_edges: usize,
+    /// Continuous-components integration: CG steps of the final pixel-level
+    /// refinement (0 when it is off).
+    pub refine_cg_iterations: usize,
 }
 
 impl BiniInfo {

@@ -59,10 +59,25 @@ fn step_pieces_are_kept() {
             }
         })
     };
-    let (r, out) = run(&Surface::Step(p), &CcParams::default());
-    let e = relative_rmse_ls(&out.depth, &r.depth, &pieces(&r), Alignment::Scale).unwrap();
-    println!("step: {e:.2e} after {} iterations", out.info.iterations);
-    assert!(e < 1e-3, "step pieces: relative RMSE {e:.2e}");
+    // With and without the final pixel-level refinement: it must not join
+    // the pieces again.
+    for refine_iterations in [CcParams::default().refine_iterations, 0] {
+        let params = CcParams {
+            refine_iterations,
+            ..CcParams::default()
+        };
+        let (r, out) = run(&Surface::Step(p), &params);
+        let e = relative_rmse_ls(&out.depth, &r.depth, &pieces(&r), Alignment::Scale).unwrap();
+        println!(
+            "step, refine {refine_iterations}: {e:.2e} after {} iterations, {} refinement CG steps",
+            out.info.iterations, out.info.refine_cg_iterations
+        );
+        assert!(out.info.refine_cg_iterations <= refine_iterations);
+        assert!(
+            e < 1e-3,
+            "step pieces, refine {refine_iterations}: relative RMSE {e:.2e}"
+        );
+    }
 }
 
 #[test]

@@ -21,12 +21,19 @@
 //!    picks its crossing edge with the smallest |residual| and components
 //!    merge along the picks (Boruvka: the count at least halves). It ends when
 //!    no edge crosses between components.
+//! 6. **Refinement** (relief's addition, not in the paper). A few
+//!    multigrid-CG steps of one weighted least-squares solve over every pixel
+//!    and edge, the non-continuous edges weighted by the squared outlier
+//!    factor of their final residuals (the `refine` module has the reasoning
+//!    and the measured effect: DiLiGenT bear 0.039 → 0.018 mm MADE, cat 0.063 →
+//!    0.039). [`CcParams::refine_iterations`] `= 0` gives the paper's method.
 //!
 //! Only ray directions enter, so the method needs a camera: orthographic input
 //! is refused with [`BiniError::NeedsCamera`].
 
 pub(crate) mod edges;
 mod graph;
+mod refine;
 
 use std::time::Instant;
 
@@ -55,8 +62,12 @@ pub struct CcParams {
     /// low-frequency scale modes unsolved here, 4.1 mm MADE on buddha after
     /// the first block against 0.17 mm).
     pub cg_tol: f64,
-    /// Relative residual tolerance of the fill solve (1e-4).
+    /// Relative residual tolerance of the fill solve (1e-4); the refinement
+    /// stops there too.
     pub fill_tol: f64,
+    /// Multigrid-CG steps of the final pixel-level refinement (5; 0: none,
+    /// the paper's method), documented with measurements in `cc/refine.rs`.
+    pub refine_iterations: usize,
     /// Sharpness k of the bilateral weights (BiNI's 2).
     pub k: f64,
     /// Cap on IRLS iterations (300; DiLiGenT needs 20-35).
@@ -83,6 +94,7 @@ impl Default for CcParams {
             merge_tol: 1e-3,
             cg_tol: 1e-6,
             fill_tol: 1e-4,
+            refine_iterations: 5,
             k: crate::DEFAULT_K,
             max_iter: 300,
             min_facing_cos: None,
@@ -314,6 +326,16 @@ pub fn integrate_cc(
     }
     // Converged: every component merged into one per connected part.
     info.converged = crossing.is_empty() && info.cg_capped == 0;
+    let t_refine = Instant::now();
+    let refine_iters = refine::refine(
+        &edges,
+        &mut u,
+        prior.as_ref(),
+        params.refine_iterations,
+        params.fill_tol,
+    );
+    info.refine_cg_iterations = refine_iters;
+    timings.solve += t_refine.elapsed().as_secs_f64();
 
     // Gauge per connected part of the edge graph (see the crate docs).
     let mut guf = UnionFind::new(n);
