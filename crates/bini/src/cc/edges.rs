@@ -131,6 +131,38 @@ impl Edges {
     pub fn len(&self) -> usize {
         self.a.len()
     }
+
+    /// The normal equations of `sum_e W_e (u_a - u_b - log_ratio_e)^2` over
+    /// the `n` pixel unknowns, for the edges that `weight(e)` gives a weight
+    /// (`None`: left out).
+    pub fn pixel_system(&self, n: usize, weight: impl Fn(usize) -> Option<f64>) -> PixelSystem {
+        let mut sys = PixelSystem {
+            ends: Vec::new(),
+            weights: Vec::new(),
+            diag: vec![0.0; n],
+            rhs: vec![0.0; n],
+        };
+        for e in 0..self.len() {
+            let Some(w) = weight(e) else { continue };
+            let (a, b) = (self.a[e], self.b[e]);
+            sys.ends.push((a, b));
+            sys.weights.push(w);
+            sys.diag[a as usize] += w;
+            sys.diag[b as usize] += w;
+            sys.rhs[a as usize] += w * self.log_ratio[e];
+            sys.rhs[b as usize] -= w * self.log_ratio[e];
+        }
+        sys
+    }
+}
+
+/// A weighted least-squares system over pixels, from [`Edges::pixel_system`]:
+/// a graph Laplacian (`ends`, `weights`, `diag`) and its right-hand side.
+pub(crate) struct PixelSystem {
+    pub ends: Vec<(u32, u32)>,
+    pub weights: Vec<f64>,
+    pub diag: Vec<f64>,
+    pub rhs: Vec<f64>,
 }
 
 #[cfg(test)]

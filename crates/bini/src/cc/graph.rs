@@ -77,6 +77,15 @@ impl GraphSystem<'_> {
     }
 }
 
+/// Scales a system's diagonal by `1 + 1e-12`: the tiny ridge that every cc
+/// solve adds so that each connected part of a Laplacian keeps a determined
+/// gauge.
+pub(crate) fn add_gauge_ridge(diag: &mut [f64]) {
+    for d in diag {
+        *d *= 1.0 + 1e-12;
+    }
+}
+
 /// Jacobi-preconditioned CG for `A x = b` from the given `x`, until
 /// `|b - A x| <= tol |b|` or `max_iter`. Rows with a zero diagonal are left
 /// alone (isolated unknowns). A singular but consistent system (a Laplacian

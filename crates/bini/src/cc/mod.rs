@@ -41,7 +41,7 @@ use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projectio
 
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
 use edges::{Edges, NO_EDGE};
-use graph::{cg, mg_cg, GraphSystem, UnionFind};
+use graph::{add_gauge_ridge, cg, mg_cg, GraphSystem, UnionFind};
 
 /// Parameters of continuous-components integration; `Default` gives the
 /// paper's DiLiGenT settings.
@@ -254,10 +254,7 @@ pub fn integrate_cc(
                 }
             }
         }
-        // A tiny ridge keeps the gauge of each connected part determined.
-        for d in &mut diag {
-            *d *= 1.0 + 1e-12;
-        }
+        add_gauge_ridge(&mut diag);
         let t1 = Instant::now();
         let sys = GraphSystem {
             pairs: &pairs.ends,
@@ -569,29 +566,13 @@ fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
             }
         }
     }
-    let mut ends = Vec::new();
-    let mut diag = vec![0.0; n];
-    let mut rhs = vec![0.0; n];
-    for e in 0..edges.len() {
-        if !edges.continuous[e] {
-            continue;
-        }
-        let (a, b) = (edges.a[e], edges.b[e]);
-        ends.push((a, b));
-        diag[a as usize] += 1.0;
-        diag[b as usize] += 1.0;
-        rhs[a as usize] += edges.log_ratio[e];
-        rhs[b as usize] -= edges.log_ratio[e];
-    }
-    for d in &mut diag {
-        *d *= 1.0 + 1e-12;
-    }
-    let weights = vec![1.0; ends.len()];
-    let sys = GraphSystem {
-        pairs: &ends,
-        weights: &weights,
-        diag: &diag,
+    let mut sys = edges.pixel_system(n, |e| edges.continuous[e].then_some(1.0));
+    add_gauge_ridge(&mut sys.diag);
+    let graph = GraphSystem {
+        pairs: &sys.ends,
+        weights: &sys.weights,
+        diag: &sys.diag,
     };
-    let (iters, _) = mg_cg(&sys, &rhs, &mut f, tol, CG_MAX_ITER);
+    let (iters, _) = mg_cg(&graph, &sys.rhs, &mut f, tol, CG_MAX_ITER);
     (f, iters)
 }

@@ -1,5 +1,5 @@
 //! The final pixel-level refinement of continuous-components integration
-//! (relief's addition to the paper's method; see the crate-level list in
+//! (relief's addition to the paper's method; step 6 of the list in
 //! [`super`]).
 //!
 //! The scale IRLS moves whole components: every pixel of a component keeps
@@ -20,13 +20,13 @@
 //!
 //! Measured on the eight DiLiGenT objects (MADE mm, without → with, at most
 //! 5 CG steps): bear 0.039 → 0.018, buddha 0.174 → 0.167, cat 0.063 →
-//! 0.039, cow 0.084 → 0.078, pot2 0.135 → 0.126, reading 0.097 → 0.090,
+//! 0.039, cow 0.085 → 0.078, pot2 0.135 → 0.126, reading 0.097 → 0.090,
 //! pot1 0.417 → 0.423, goblet 2.19 → 2.20. Solving it fully (to 1e-4, 8-25
 //! steps) gives the same picture (bear 0.017, buddha 0.155, cat 0.034, pot1
 //! 0.437) at about twice the cost.
 
 use super::edges::Edges;
-use super::graph::{mg_cg, GraphSystem};
+use super::graph::{add_gauge_ridge, mg_cg, GraphSystem};
 use super::{outlier_factor, residual, SUSPECT_WEIGHT};
 
 /// Refines log depths `u` in place; returns the CG iterations taken.
@@ -39,16 +39,11 @@ pub(super) fn refine(
     iterations: usize,
     tol: f64,
 ) -> usize {
-    if iterations == 0 || edges.a.is_empty() {
+    if iterations == 0 || edges.len() == 0 {
         return 0;
     }
-    let n = u.len();
-    let mut ends = Vec::with_capacity(edges.len());
-    let mut weights = Vec::with_capacity(edges.len());
-    let mut diag = vec![0.0; n];
-    let mut rhs = vec![0.0; n];
-    for e in 0..edges.len() {
-        let w = if edges.continuous[e] {
+    let mut sys = edges.pixel_system(u.len(), |e| {
+        Some(if edges.continuous[e] {
             1.0
         } else {
             let base = if edges.suspect[e] {
@@ -57,32 +52,21 @@ pub(super) fn refine(
                 1.0
             };
             base * outlier_factor(residual(edges, u, e)).powi(2)
-        };
-        let (a, b) = (edges.a[e], edges.b[e]);
-        ends.push((a, b));
-        weights.push(w);
-        diag[a as usize] += w;
-        diag[b as usize] += w;
-        rhs[a as usize] += w * edges.log_ratio[e];
-        rhs[b as usize] -= w * edges.log_ratio[e];
-    }
+        })
+    });
     if let Some((pv, lambda)) = prior {
         for (i, p) in pv.iter().enumerate() {
             if p.is_finite() {
-                diag[i] += lambda;
-                rhs[i] += lambda * p;
+                sys.diag[i] += lambda;
+                sys.rhs[i] += lambda * p;
             }
         }
     }
-    // The same tiny ridge as the other cc solves: each connected part keeps
-    // a determined gauge.
-    for d in &mut diag {
-        *d *= 1.0 + 1e-12;
-    }
-    let sys = GraphSystem {
-        pairs: &ends,
-        weights: &weights,
-        diag: &diag,
+    add_gauge_ridge(&mut sys.diag);
+    let graph = GraphSystem {
+        pairs: &sys.ends,
+        weights: &sys.weights,
+        diag: &sys.diag,
     };
-    mg_cg(&sys, &rhs, u, tol, iterations).0
+    mg_cg(&graph, &sys.rhs, u, tol, iterations).0
 }
