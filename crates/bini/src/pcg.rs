@@ -1,5 +1,7 @@
-//! Jacobi-preconditioned conjugate gradients on the stencil, matrix-free, in
-//! three fused passes per iteration:
+//! Jacobi-preconditioned conjugate gradients, in three fused passes per
+//! iteration, for any [`Operator`] cut into chunks (the BiNI stencil,
+//! matrix-free, and the continuous-components graph systems in compressed
+//! rows):
 //! 1. `q = A p` together with `p'q`;
 //! 2. `x += alpha p`, `r -= alpha q` together with `r'r` and `r' D^-1 r`;
 //! 3. `p = D^-1 r + beta p`.
@@ -15,6 +17,44 @@ use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use crate::problem::Problem;
 use crate::stencil::{Chunk, Stencil};
+
+/// A symmetric matrix whose unknowns are cut into fixed chunks of
+/// consecutive indices (every index a solve touches lies in one chunk).
+pub(crate) trait Operator: Sync {
+    /// Number of chunks.
+    fn chunk_count(&self) -> usize;
+    /// Unknowns `a..b` of chunk `c`.
+    fn chunk(&self, c: usize) -> (usize, usize);
+    /// `y = (A x)` over chunk `c`, `y` being that chunk's slice of the
+    /// output; returns `sum x_i y_i` over the chunk.
+    fn apply_dot(&self, c: usize, x: &[f64], y: &mut [f64]) -> f64;
+}
+
+/// The BiNI stencil over its chunks of row segments.
+struct StencilOp<'a> {
+    problem: &'a Problem,
+    chunks: &'a [Chunk],
+    a: &'a Stencil,
+}
+
+impl Operator for StencilOp<'_> {
+    fn chunk_count(&self) -> usize {
+        self.chunks.len()
+    }
+    fn chunk(&self, c: usize) -> (usize, usize) {
+        self.chunks[c].pixels
+    }
+    #[inline]
+    fn apply_dot(&self, c: usize, x: &[f64], y: &mut [f64]) -> f64 {
+        let ch = &self.chunks[c];
+        self.a.apply_dot(
+            &self.problem.segments[ch.segments.0..ch.segments.1],
+            x,
+            y,
+            ch.pixels.0,
+        )
+    }
+}
 
 /// Outcome of one inner solve.
 #[derive(Clone, Copy, Debug, Default)]
@@ -154,10 +194,8 @@ impl Partials {
 }
 
 /// Everything a worker needs.
-struct Ctx<'a> {
-    problem: &'a Problem,
-    chunks: &'a [Chunk],
-    a: &'a Stencil,
+struct Ctx<'a, O> {
+    op: &'a O,
     inv_diag: &'a [f64],
     rhs: &'a [f64],
     x: Shared,
@@ -170,8 +208,9 @@ struct Ctx<'a> {
     max_iter: usize,
 }
 
-/// Solves `A x = rhs` from the warm start in `x`, stopping when
-/// `||rhs - A x||_2 <= tol * ||rhs||_2` or after `max_iter` iterations.
+/// Solves the stencil system `A x = rhs` from the warm start in `x`, as
+/// [`solve_op`].
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn solve(
     problem: &Problem,
     chunks: &[Chunk],
@@ -184,6 +223,27 @@ pub(crate) fn solve(
     threads: usize,
     work: &mut CgWork,
 ) -> CgInfo {
+    let op = StencilOp { problem, chunks, a };
+    solve_op(&op, inv_diag, rhs, x, tol, max_iter, threads, work)
+}
+
+/// Solves `A x = rhs` from the warm start in `x` with the preconditioner
+/// `diag(inv_diag)`, stopping when `||rhs - A x||_2 <= tol * ||rhs||_2` or
+/// after `max_iter` iterations (or when `p'Ap` stops being positive, which
+/// only a singular inconsistent system gives). The vectors may be longer
+/// than the chunks cover; entries outside every chunk are left alone.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn solve_op<O: Operator>(
+    op: &O,
+    inv_diag: &[f64],
+    rhs: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+    threads: usize,
+    work: &mut CgWork,
+) -> CgInfo {
+    let n_chunks = op.chunk_count();
     let rhs_norm = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
     if rhs_norm == 0.0 {
         x.fill(0.0);
@@ -192,30 +252,33 @@ pub(crate) fn solve(
             converged: true,
         };
     }
-    let threads = threads.clamp(1, chunks.len().max(1));
+    let threads = threads.clamp(1, n_chunks.max(1));
     let ctx = Ctx {
-        problem,
-        chunks,
-        a,
+        op,
         inv_diag,
         rhs,
         x: Shared::new(x),
         r: Shared::new(&mut work.r),
         p: Shared::new(&mut work.p),
         q: Shared::new(&mut work.q),
-        partials: Partials::new(chunks.len()),
+        partials: Partials::new(n_chunks),
         barrier: SpinBarrier::new(threads),
         threshold: tol * rhs_norm,
         max_iter,
     };
     // Contiguous chunk ranges of about equal pixel counts.
-    let total = chunks.last().map_or(0, |c| c.pixels.1) - chunks.first().map_or(0, |c| c.pixels.0);
+    let first = if n_chunks > 0 { op.chunk(0).0 } else { 0 };
+    let total = if n_chunks > 0 {
+        op.chunk(n_chunks - 1).1 - first
+    } else {
+        0
+    };
     let mut ranges = Vec::with_capacity(threads);
     let mut c0 = 0;
     for t in 0..threads {
-        let goal = chunks[0].pixels.0 + total * (t + 1) / threads;
+        let goal = first + total * (t + 1) / threads;
         let mut c1 = c0;
-        while c1 < chunks.len() && (t + 1 == threads || chunks[c1].pixels.1 <= goal || c1 == c0) {
+        while c1 < n_chunks && (t + 1 == threads || op.chunk(c1).1 <= goal || c1 == c0) {
             c1 += 1;
         }
         ranges.push((c0, c1));
@@ -236,14 +299,14 @@ pub(crate) fn solve(
 /// The CG loop as run by one thread on chunks `mine.0..mine.1`. Every thread
 /// computes the same scalars from the same partial sums, so they agree on
 /// when to stop.
-fn worker(ctx: &Ctx, mine: (usize, usize)) -> CgInfo {
-    let segs = &ctx.problem.segments;
-    let chunks = &ctx.chunks[mine.0..mine.1];
+fn worker<O: Operator>(ctx: &Ctx<O>, mine: (usize, usize)) -> CgInfo {
+    let op = ctx.op;
+    let chunks = mine.0..mine.1;
     let (rhs, inv_diag) = (ctx.rhs, ctx.inv_diag);
 
     // r = rhs - A x; p = D^-1 r.
-    for (k, c) in chunks.iter().enumerate() {
-        let (a, b) = c.pixels;
+    for c in chunks.clone() {
+        let (a, b) = op.chunk(c);
         // SAFETY: x is only read during this pass; q, r, p are written in own chunks only.
         let (xs, qs, rs, ps) = unsafe {
             (
@@ -253,8 +316,7 @@ fn worker(ctx: &Ctx, mine: (usize, usize)) -> CgInfo {
                 ctx.p.range(a, b),
             )
         };
-        ctx.a
-            .apply_dot(&segs[c.segments.0..c.segments.1], xs, qs, a);
+        op.apply_dot(c, xs, qs);
         let (mut rr, mut rz) = (0.0, 0.0);
         for j in 0..qs.len() {
             let v = rhs[a + j] - qs[j];
@@ -264,7 +326,7 @@ fn worker(ctx: &Ctx, mine: (usize, usize)) -> CgInfo {
             rr += v * v;
             rz += v * z;
         }
-        ctx.partials.set(mine.0 + k, rr, rz);
+        ctx.partials.set(c, rr, rz);
     }
     ctx.barrier.wait();
     let (rr, mut rz) = ctx.partials.sum();
@@ -278,20 +340,26 @@ fn worker(ctx: &Ctx, mine: (usize, usize)) -> CgInfo {
 
     for it in 1..=ctx.max_iter {
         // Pass 1: q = A p, p'q.
-        for (k, c) in chunks.iter().enumerate() {
+        for c in chunks.clone() {
+            let (a, b) = op.chunk(c);
             // SAFETY: p is read-only in this pass; q written in own chunk only.
-            let (ps, qs) = unsafe { (ctx.p.all(), ctx.q.range(c.pixels.0, c.pixels.1)) };
-            let pq = ctx
-                .a
-                .apply_dot(&segs[c.segments.0..c.segments.1], ps, qs, c.pixels.0);
-            ctx.partials.set(mine.0 + k, pq, 0.0);
+            let (ps, qs) = unsafe { (ctx.p.all(), ctx.q.range(a, b)) };
+            let pq = op.apply_dot(c, ps, qs);
+            ctx.partials.set(c, pq, 0.0);
         }
         ctx.barrier.wait();
-        let alpha = rz / ctx.partials.sum().0;
+        let pq = ctx.partials.sum().0;
+        if !(pq > 0.0 && pq.is_finite()) {
+            return CgInfo {
+                iterations: it,
+                converged: false,
+            };
+        }
+        let alpha = rz / pq;
         ctx.barrier.wait();
         // Pass 2: x += alpha p, r -= alpha q, r'r, r'D^-1 r.
-        for (k, c) in chunks.iter().enumerate() {
-            let (a, b) = c.pixels;
+        for c in chunks.clone() {
+            let (a, b) = op.chunk(c);
             // SAFETY: every vector touched here is accessed in own chunk only.
             let (xs, rs, ps, qs) = unsafe {
                 (
@@ -323,7 +391,7 @@ fn worker(ctx: &Ctx, mine: (usize, usize)) -> CgInfo {
                 rr[0] += v * v;
                 rz[0] += v * dc[t] * v;
             }
-            ctx.partials.set(mine.0 + k, sum4(rr), sum4(rz));
+            ctx.partials.set(c, sum4(rr), sum4(rz));
         }
         ctx.barrier.wait();
         let (rr, rz_new) = ctx.partials.sum();
@@ -338,8 +406,8 @@ fn worker(ctx: &Ctx, mine: (usize, usize)) -> CgInfo {
         // Pass 3: p = D^-1 r + beta p (own chunks); partials are free again
         // only after everyone has read them, which the barrier below ensures
         // before the next pass 1 writes them.
-        for c in chunks {
-            let (a, b) = c.pixels;
+        for c in chunks.clone() {
+            let (a, b) = op.chunk(c);
             // SAFETY: own chunk only.
             let (rs, ps) = unsafe { (ctx.r.range(a, b), ctx.p.range(a, b)) };
             let dc = &inv_diag[a..b];

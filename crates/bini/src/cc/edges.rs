@@ -42,6 +42,8 @@ pub(crate) struct Edges {
     pub suspect: Vec<bool>,
     /// Cosine between the two normals.
     pub cos: Vec<f64>,
+    /// Direction of each edge from `a`: an index into [`FORWARD`].
+    pub dir: Vec<u8>,
     /// Edge per unknown and direction: `dirs[8 p + d]` for `d < 4` is the edge
     /// from `p` in `FORWARD[d]`, for `d >= 4` the edge that reaches `p` from
     /// the opposite side (from `p - FORWARD[d - 4]`).
@@ -80,6 +82,7 @@ impl Edges {
             continuous: Vec::with_capacity(cap),
             suspect: Vec::with_capacity(cap),
             cos: Vec::with_capacity(cap),
+            dir: Vec::with_capacity(cap),
             dirs: vec![NO_EDGE; 8 * n],
         };
         let mut counts = EdgeCounts::default();
@@ -121,6 +124,7 @@ impl Edges {
                     .push(!suspect && dot3(na, nb) >= cos_continuity);
                 e.suspect.push(suspect);
                 e.cos.push(dot3(na, nb));
+                e.dir.push(d as u8);
                 e.dirs[8 * ia + d] = id;
                 e.dirs[8 * ib as usize + 4 + d] = id;
             }

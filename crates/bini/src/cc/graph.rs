@@ -1,5 +1,7 @@
-//! Graph helpers for continuous-components integration: union-find and a
-//! Jacobi-preconditioned CG on a weighted graph Laplacian.
+//! Graph helpers for continuous-components integration: union-find, and CG
+//! on a weighted graph Laplacian, Jacobi- or multigrid-preconditioned.
+
+use crate::pcg::{solve_op, CgWork, Operator};
 
 /// Disjoint sets with path halving and union by size.
 pub(crate) struct UnionFind {
@@ -87,8 +89,11 @@ pub(crate) fn add_gauge_ridge(diag: &mut [f64]) {
 }
 
 /// Jacobi-preconditioned CG for `A x = b` from the given `x`, until
-/// `|b - A x| <= tol |b|` or `max_iter`. Rows with a zero diagonal are left
-/// alone (isolated unknowns). A singular but consistent system (a Laplacian
+/// `|b - A x| <= tol |b|` or `max_iter`, on the fused, chunked engine of
+/// [`crate::pcg`] over the system in compressed rows (two threads from
+/// [`PARALLEL_ROWS`] unknowns; the result is the same for any thread count).
+/// Rows with a zero diagonal (isolated unknowns, whose right-hand side is
+/// zero) are left alone. A singular but consistent system (a Laplacian
 /// whose right-hand side sums to zero per connected part) converges as well.
 /// Returns (iterations, converged).
 pub(crate) fn cg(
@@ -98,16 +103,57 @@ pub(crate) fn cg(
     tol: f64,
     max_iter: usize,
 ) -> (usize, bool) {
+    let n = b.len();
     let inv: Vec<f64> = a
         .diag
         .iter()
         .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
         .collect();
-    pcg(a, b, x, tol, max_iter, |r, z| {
-        for ((zi, ri), m) in z.iter_mut().zip(r).zip(&inv) {
-            *zi = ri * m;
+    let op = CsrOp {
+        csr: Csr::from_pairs(a.diag.to_vec(), a.pairs, a.weights),
+        rows: CHUNK_ROWS,
+    };
+    let threads = if n >= PARALLEL_ROWS {
+        std::thread::available_parallelism().map_or(1, |v| v.get().min(2))
+    } else {
+        1
+    };
+    let mut work = CgWork::new(n);
+    let info = solve_op(&op, &inv, b, x, tol, max_iter, threads, &mut work);
+    (info.iterations, info.converged)
+}
+
+/// Rows per chunk of the compressed-row CG (the unit of its fixed-order sums).
+const CHUNK_ROWS: usize = 1024;
+/// Systems from this many unknowns are solved on two threads.
+pub(crate) const PARALLEL_ROWS: usize = 1024;
+
+/// A [`Csr`] cut into chunks of `rows` rows for [`solve_op`].
+struct CsrOp {
+    csr: Csr,
+    rows: usize,
+}
+
+impl Operator for CsrOp {
+    fn chunk_count(&self) -> usize {
+        self.csr.n().div_ceil(self.rows)
+    }
+    fn chunk(&self, c: usize) -> (usize, usize) {
+        (c * self.rows, ((c + 1) * self.rows).min(self.csr.n()))
+    }
+    #[inline]
+    fn apply_dot(&self, c: usize, x: &[f64], y: &mut [f64]) -> f64 {
+        let (a, b) = self.chunk(c);
+        let m = &self.csr;
+        assert!(x.len() >= m.n());
+        let mut dot = 0.0;
+        for (i, yi) in (a..b).zip(y.iter_mut()) {
+            let s = m.diag[i] * x[i] - m.row_dot(i, x);
+            *yi = s;
+            dot += x[i] * s;
         }
-    })
+        dot
+    }
 }
 
 /// CG preconditioned by [`Multigrid`], as [`cg`] otherwise.
@@ -188,9 +234,26 @@ struct Csr {
     col: Vec<u32>,
     val: Vec<f64>,
     diag: Vec<f64>,
+    /// `1 / diag`, 0 where the diagonal is not positive (rows the smoother
+    /// leaves alone).
+    inv_diag: Vec<f64>,
 }
 
 impl Csr {
+    fn new(ptr: Vec<u32>, col: Vec<u32>, val: Vec<f64>, diag: Vec<f64>) -> Self {
+        let inv_diag = diag
+            .iter()
+            .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
+            .collect();
+        Csr {
+            ptr,
+            col,
+            val,
+            diag,
+            inv_diag,
+        }
+    }
+
     /// From unique pairs `(i, j)`, `i != j`, with weights.
     fn from_pairs(diag: Vec<f64>, pairs: &[(u32, u32)], weights: &[f64]) -> Self {
         let n = diag.len();
@@ -214,12 +277,7 @@ impl Csr {
                 fill[a as usize] += 1;
             }
         }
-        Csr {
-            ptr,
-            col,
-            val,
-            diag,
-        }
+        Csr::new(ptr, col, val, diag)
     }
 
     fn n(&self) -> usize {
@@ -233,27 +291,58 @@ impl Csr {
     /// One Gauss-Seidel sweep, forward or backward.
     fn gauss_seidel(&self, b: &[f64], x: &mut [f64], forward: bool) {
         let n = self.n();
+        assert_eq!(x.len(), n);
         for t in 0..n {
             let i = if forward { t } else { n - 1 - t };
-            let d = self.diag[i];
-            if d <= 0.0 {
+            let m = self.inv_diag[i];
+            if m == 0.0 {
                 continue;
             }
-            let mut s = b[i];
-            for k in self.row(i) {
-                s += self.val[k] * x[self.col[k] as usize];
-            }
-            x[i] = s / d;
+            x[i] = (b[i] + self.row_dot(i, x)) * m;
         }
     }
 
-    fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
-        for i in 0..self.n() {
-            let mut s = b[i] - self.diag[i] * x[i];
-            for k in self.row(i) {
-                s += self.val[k] * x[self.col[k] as usize];
+    /// `bc = P' (b - A x)` for the aggregates `agg`, without storing the
+    /// fine residual.
+    fn restrict_residual(&self, b: &[f64], x: &[f64], agg: &[u32], bc: &mut [f64]) {
+        assert_eq!(x.len(), self.n());
+        bc.iter_mut().for_each(|v| *v = 0.0);
+        for (i, &c) in agg.iter().enumerate() {
+            if c != u32::MAX {
+                bc[c as usize] += b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
             }
-            r[i] = s;
+        }
+    }
+
+    /// `sum_k val_k x[col_k]` over row `i`; `x` must have `n` entries (the
+    /// public callers assert it).
+    /// Four accumulators break the chain of dependent additions (rows hold
+    /// about eight entries).
+    #[inline(always)]
+    fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        let r = self.row(i);
+        let (cols, vals) = (&self.col[r.clone()], &self.val[r]);
+        // SAFETY (all gathers below): column indices are < n = x.len() by
+        // construction.
+        let g = |j: u32| unsafe { *x.get_unchecked(j as usize) };
+        let mut acc = [0.0f64; 4];
+        let mut cc = cols.chunks_exact(4);
+        let mut vc = vals.chunks_exact(4);
+        for (c4, v4) in (&mut cc).zip(&mut vc) {
+            for l in 0..4 {
+                acc[l] += v4[l] * g(c4[l]);
+            }
+        }
+        for (&j, &w) in cc.remainder().iter().zip(vc.remainder()) {
+            acc[0] += w * g(j);
+        }
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
+    }
+
+    fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
+        assert_eq!(x.len(), self.n());
+        for i in 0..self.n() {
+            r[i] = b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
         }
     }
 }
@@ -265,6 +354,18 @@ pub(crate) struct Multigrid {
     levels: Vec<Csr>,
     /// Aggregate of each unknown of level `l` in level `l + 1`.
     aggregates: Vec<Vec<u32>>,
+    /// Vectors of each coarse level (`work[l]` for level `l + 1`), reused by
+    /// every cycle.
+    work: std::cell::RefCell<Vec<LevelWork>>,
+}
+
+/// A coarse level's right-hand side, solution, and the W-cycle's second
+/// visit's residual and correction.
+struct LevelWork {
+    b: Vec<f64>,
+    x: Vec<f64>,
+    r: Vec<f64>,
+    d: Vec<f64>,
 }
 
 /// Stop coarsening at this many unknowns.
@@ -295,51 +396,55 @@ impl Multigrid {
             aggregates.push(agg);
             levels.push(coarse);
         }
-        Multigrid { levels, aggregates }
+        let work = levels[1..]
+            .iter()
+            .map(|c| LevelWork {
+                b: vec![0.0; c.n()],
+                x: vec![0.0; c.n()],
+                r: vec![0.0; c.n()],
+                d: vec![0.0; c.n()],
+            })
+            .collect();
+        Multigrid {
+            levels,
+            aggregates,
+            work: std::cell::RefCell::new(work),
+        }
     }
 
     /// `x = M^-1 r`.
     pub fn apply(&self, r: &[f64], x: &mut [f64]) {
         x.iter_mut().for_each(|v| *v = 0.0);
-        self.cycle(0, r, x);
+        self.cycle(0, r, x, &mut self.work.borrow_mut());
     }
 
-    fn cycle(&self, l: usize, b: &[f64], x: &mut [f64]) {
+    /// One cycle on level `l`; `work[0]` holds level `l + 1`'s vectors.
+    fn cycle(&self, l: usize, b: &[f64], x: &mut [f64], work: &mut [LevelWork]) {
         let a = &self.levels[l];
-        if l + 1 == self.levels.len() {
+        let Some((next, rest)) = work.split_first_mut() else {
             for _ in 0..8 {
                 a.gauss_seidel(b, x, true);
                 a.gauss_seidel(b, x, false);
             }
             return;
-        }
+        };
         a.gauss_seidel(b, x, true);
-        let mut r = vec![0.0; a.n()];
-        a.residual(b, x, &mut r);
         let agg = &self.aggregates[l];
-        let nc = self.levels[l + 1].n();
-        let mut bc = vec![0.0; nc];
-        for (i, &c) in agg.iter().enumerate() {
-            if c != u32::MAX {
-                bc[c as usize] += r[i];
-            }
-        }
-        let mut xc = vec![0.0; nc];
-        self.cycle(l + 1, &bc, &mut xc);
-        if l + 2 < self.levels.len() {
+        a.restrict_residual(b, x, agg, &mut next.b);
+        next.x.iter_mut().for_each(|v| *v = 0.0);
+        self.cycle(l + 1, &next.b, &mut next.x, rest);
+        if !rest.is_empty() {
             // Second coarse visit (W-cycle) on the coarse residual.
-            let ac = &self.levels[l + 1];
-            let mut rc = vec![0.0; nc];
-            ac.residual(&bc, &xc, &mut rc);
-            let mut dc = vec![0.0; nc];
-            self.cycle(l + 1, &rc, &mut dc);
-            for (x, d) in xc.iter_mut().zip(&dc) {
+            self.levels[l + 1].residual(&next.b, &next.x, &mut next.r);
+            next.d.iter_mut().for_each(|v| *v = 0.0);
+            self.cycle(l + 1, &next.r, &mut next.d, rest);
+            for (x, d) in next.x.iter_mut().zip(&next.d) {
                 *x += d;
             }
         }
-        for (i, &c) in agg.iter().enumerate() {
+        for (xi, &c) in x.iter_mut().zip(agg) {
             if c != u32::MAX {
-                x[i] += xc[c as usize];
+                *xi += next.x[c as usize];
             }
         }
         a.gauss_seidel(b, x, false);
@@ -406,49 +511,64 @@ fn match_pairs(a: &Csr) -> (Vec<u32>, usize) {
     (agg, nc as usize)
 }
 
-/// `P' A P` for piecewise-constant `P`.
+/// `P' A P` for piecewise-constant `P`, row by coarse row: the fine rows of
+/// each aggregate are summed into a dense scatter row (linear in the
+/// entries; columns kept ascending, as [`Csr::from_pairs`] gives them, so
+/// that the matching breaks ties the same way on every level).
 fn galerkin(a: &Csr, agg: &[u32], nc: usize) -> Csr {
-    let mut diag = vec![0.0; nc];
+    // Members of each aggregate, in fine order.
+    let mut start = vec![0u32; nc + 1];
+    for &c in agg.iter().filter(|&&c| c != u32::MAX) {
+        start[c as usize + 1] += 1;
+    }
+    for c in 0..nc {
+        start[c + 1] += start[c];
+    }
+    let mut next = start.clone();
+    let mut members = vec![0u32; start[nc] as usize];
     for (i, &c) in agg.iter().enumerate() {
         if c != u32::MAX {
-            diag[c as usize] += a.diag[i];
+            members[next[c as usize] as usize] = i as u32;
+            next[c as usize] += 1;
         }
     }
-    let mut entries: Vec<(u32, u32, f64)> = Vec::with_capacity(a.col.len() / 2);
-    for i in 0..a.n() {
-        let ci = agg[i];
-        for k in a.row(i) {
-            let j = a.col[k] as usize;
-            if j <= i {
-                continue;
+    let mut diag = vec![0.0; nc];
+    let mut ptr = Vec::with_capacity(nc + 1);
+    ptr.push(0u32);
+    let mut col: Vec<u32> = Vec::with_capacity(a.col.len() / 2);
+    let mut val: Vec<f64> = Vec::with_capacity(a.col.len() / 2);
+    let mut slot = vec![u32::MAX; nc];
+    let mut row: Vec<(u32, f64)> = Vec::new();
+    for ci in 0..nc {
+        let mut d = 0.0;
+        row.clear();
+        for &i in &members[start[ci] as usize..start[ci + 1] as usize] {
+            let i = i as usize;
+            d += a.diag[i];
+            for k in a.row(i) {
+                let cj = agg[a.col[k] as usize];
+                let w = a.val[k];
+                if cj as usize == ci {
+                    d -= w;
+                } else if slot[cj as usize] == u32::MAX {
+                    slot[cj as usize] = row.len() as u32;
+                    row.push((cj, w));
+                } else {
+                    row[slot[cj as usize] as usize].1 += w;
+                }
             }
-            let cj = agg[j];
-            let w = a.val[k];
-            if ci == cj {
-                diag[ci as usize] -= 2.0 * w;
-            } else {
-                entries.push((ci.min(cj), ci.max(cj), w));
-            }
         }
-    }
-    entries.sort_unstable_by_key(|e| (e.0, e.1));
-    let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(entries.len());
-    let mut weights: Vec<f64> = Vec::with_capacity(entries.len());
-    for (i, j, w) in entries {
-        if pairs.last() == Some(&(i, j)) {
-            *weights.last_mut().unwrap() += w;
-        } else {
-            pairs.push((i, j));
-            weights.push(w);
+        row.sort_unstable_by_key(|e| e.0);
+        for &(cj, w) in &row {
+            slot[cj as usize] = u32::MAX;
+            col.push(cj);
+            val.push(w);
         }
+        ptr.push(col.len() as u32);
+        // Round-off can leave a tiny negative diagonal on a pure-Laplacian block.
+        diag[ci] = d.max(0.0);
     }
-    // Round-off can leave a tiny negative diagonal on a pure-Laplacian block.
-    for d in &mut diag {
-        if *d < 0.0 {
-            *d = 0.0;
-        }
-    }
-    Csr::from_pairs(diag, &pairs, &weights)
+    Csr::new(ptr, col, val, diag)
 }
 
 #[cfg(test)]

@@ -37,6 +37,8 @@ mod refine;
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection};
 
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
@@ -79,6 +81,9 @@ pub struct CcParams {
     /// log-depth residual, against edge weights of about 1.
     pub prior: Option<DepthPrior>,
 }
+
+/// Work items per parallel task (and the fixed chunk of the energy sums).
+const PAR_MIN: usize = 4096;
 
 /// Weight of a suspect edge (ratio out of range) relative to a normal one.
 const SUSPECT_WEIGHT: f64 = 1e-3;
@@ -214,21 +219,24 @@ pub fn integrate_cc(
         let t0 = Instant::now();
         // Edge weights: uniform right after a merge, then bilateral times
         // the soft outlier factor.
-        weights.clear();
-        weights.extend(crossing.iter().map(|&e| {
-            let e = e as usize;
-            let base = if edges.suspect[e] {
-                SUSPECT_WEIGHT
-            } else {
-                1.0
-            };
-            if since_merge == 1 {
-                base
-            } else {
-                let r = residual(&edges, &u, e);
-                base * bilateral(&edges, &u, &scale2, e, params.k) * outlier_factor(r)
-            }
-        }));
+        crossing
+            .par_iter()
+            .with_min_len(PAR_MIN)
+            .map(|&e| {
+                let e = e as usize;
+                let base = if edges.suspect[e] {
+                    SUSPECT_WEIGHT
+                } else {
+                    1.0
+                };
+                if since_merge == 1 {
+                    base
+                } else {
+                    let r = residual(&edges, &u, e);
+                    base * bilateral(&edges, &u, &scale2, e, params.k) * outlier_factor(r)
+                }
+            })
+            .collect_into_vec(&mut weights);
         // The component system: sum_e W_e (s_A - s_B - c_e)^2 (+ prior).
         let mut diag = vec![0.0; n_comp];
         let mut rhs = vec![0.0; n_comp];
@@ -263,17 +271,25 @@ pub fn integrate_cc(
         };
         let (cg_iters, cg_ok) = cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER);
         let t2 = Instant::now();
-        for i in 0..n {
-            u[i] = f[i] + s[comp[i] as usize];
-        }
-        let mut energy: f64 = crossing
-            .iter()
-            .zip(&weights)
-            .map(|(&e, &wt)| {
-                let r = residual(&edges, &u, e as usize);
-                wt * r * r
+        u.par_iter_mut()
+            .with_min_len(PAR_MIN)
+            .zip(f.par_iter().zip(comp.par_iter()))
+            .for_each(|(ui, (fi, &c))| *ui = fi + s[c as usize]);
+        // Fixed chunks, summed in order: the same energy on any thread count.
+        let partial: Vec<f64> = crossing
+            .par_chunks(PAR_MIN)
+            .zip(weights.par_chunks(PAR_MIN))
+            .map(|(es, ws)| {
+                es.iter()
+                    .zip(ws)
+                    .map(|(&e, &wt)| {
+                        let r = residual(&edges, &u, e as usize);
+                        wt * r * r
+                    })
+                    .sum::<f64>()
             })
-            .sum();
+            .collect();
+        let mut energy: f64 = partial.iter().sum();
         if let Some((pv, lambda)) = &prior {
             energy += pv
                 .iter()
@@ -469,9 +485,7 @@ fn residual(edges: &Edges, u: &[f64], e: usize) -> f64 {
 /// endpoint (0.5 when there is none); `s` is the pixel's focal length times
 /// facing cosine, the scale of BiNI's perspective equations.
 fn bilateral(edges: &Edges, u: &[f64], scale2: &[f64], e: usize, k: f64) -> f64 {
-    let d = (0..4)
-        .find(|&d| edges.dirs[8 * edges.a[e] as usize + d] == e as u32)
-        .expect("edge is in its first pixel's table");
+    let d = edges.dir[e] as usize;
     let diff = |e: usize| u[edges.a[e] as usize] - u[edges.b[e] as usize];
     let de = diff(e);
     let side = |p: usize, opposite: u32| {
