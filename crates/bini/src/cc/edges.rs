@@ -169,10 +169,67 @@ pub(crate) struct PixelSystem {
     pub rhs: Vec<f64>,
 }
 
+impl PixelSystem {
+    /// The two subsystems of the unknowns with `group(i)` 0 and 1, for a
+    /// system with no pair across the groups (panics otherwise): each with
+    /// its unknowns (ascending) and its system over them.
+    pub fn split(&self, group: impl Fn(usize) -> usize) -> [(Vec<u32>, PixelSystem); 2] {
+        let n = self.diag.len();
+        let mut local = vec![0u32; n];
+        let mut parts: [(Vec<u32>, PixelSystem); 2] = std::array::from_fn(|_| {
+            (
+                Vec::new(),
+                PixelSystem {
+                    ends: Vec::new(),
+                    weights: Vec::new(),
+                    diag: Vec::new(),
+                    rhs: Vec::new(),
+                },
+            )
+        });
+        for i in 0..n {
+            let (members, sys) = &mut parts[group(i)];
+            local[i] = members.len() as u32;
+            members.push(i as u32);
+            sys.diag.push(self.diag[i]);
+            sys.rhs.push(self.rhs[i]);
+        }
+        for (&(a, b), &w) in self.ends.iter().zip(&self.weights) {
+            let g = group(a as usize);
+            assert_eq!(g, group(b as usize), "pair across the groups");
+            let sys = &mut parts[g].1;
+            sys.ends.push((local[a as usize], local[b as usize]));
+            sys.weights.push(w);
+        }
+        parts
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use relief_geom::normalize3;
+
+    #[test]
+    fn split_keeps_each_group_and_renumbers_it() {
+        // Unknowns 0..5: pairs (0, 2), (2, 4) in group 0 and (1, 3) in group 1.
+        let sys = PixelSystem {
+            ends: vec![(0, 2), (1, 3), (2, 4)],
+            weights: vec![1.0, 2.0, 3.0],
+            diag: vec![1.0, 2.0, 4.0, 2.0, 3.0],
+            rhs: vec![0.1, 0.2, 0.3, 0.4, 0.5],
+        };
+        let [(m0, s0), (m1, s1)] = sys.split(|i| i % 2);
+        assert_eq!(m0, vec![0, 2, 4]);
+        assert_eq!(m1, vec![1, 3]);
+        assert_eq!(s0.ends, vec![(0, 1), (1, 2)]);
+        assert_eq!(s0.weights, vec![1.0, 3.0]);
+        assert_eq!(s0.diag, vec![1.0, 4.0, 3.0]);
+        assert_eq!(s0.rhs, vec![0.1, 0.3, 0.5]);
+        assert_eq!(s1.ends, vec![(0, 1)]);
+        assert_eq!(s1.weights, vec![2.0]);
+        assert_eq!(s1.rhs, vec![0.2, 0.4]);
+    }
 
     #[test]
     fn ratio_is_exact_on_a_plane() {

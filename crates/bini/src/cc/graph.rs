@@ -616,6 +616,76 @@ mod tests {
     }
 
     #[test]
+    fn chunked_jacobi_cg_is_the_same_on_one_and_two_threads() {
+        // A 100 x 60 4-connected grid Laplacian with varying weights and a
+        // small ridge: several chunks, so two threads split the passes.
+        let (w, h) = (100u32, 60u32);
+        let mut pairs = Vec::new();
+        for r in 0..h {
+            for c in 0..w {
+                let i = r * w + c;
+                if c + 1 < w {
+                    pairs.push((i, i + 1));
+                }
+                if r + 1 < h {
+                    pairs.push((i, i + w));
+                }
+            }
+        }
+        let n = (w * h) as usize;
+        let weights: Vec<f64> = (0..pairs.len())
+            .map(|k| 0.5 + ((k * 37) % 11) as f64 / 7.0)
+            .collect();
+        let mut diag = vec![1e-3; n];
+        for (&(i, j), &wt) in pairs.iter().zip(&weights) {
+            diag[i as usize] += wt;
+            diag[j as usize] += wt;
+        }
+        let b: Vec<f64> = (0..n).map(|i| ((i * 13) % 17) as f64 - 8.0).collect();
+        let inv: Vec<f64> = diag.iter().map(|d| 1.0 / d).collect();
+        let op = CsrOp {
+            csr: Csr::from_pairs(diag.clone(), &pairs, &weights),
+            rows: CHUNK_ROWS,
+        };
+        assert!(op.chunk_count() > 2);
+        let solve = |threads| {
+            let mut x = vec![0.0; n];
+            let info = solve_op(
+                &op,
+                &inv,
+                &b,
+                &mut x,
+                1e-10,
+                5000,
+                threads,
+                &mut CgWork::new(n),
+            );
+            assert!(info.converged);
+            (x, info.iterations)
+        };
+        let (x1, it1) = solve(1);
+        let (x2, it2) = solve(2);
+        assert_eq!(it1, it2);
+        assert!(x1.iter().zip(&x2).all(|(a, b)| a.to_bits() == b.to_bits()));
+        // And it solves the system.
+        let sys = GraphSystem {
+            pairs: &pairs,
+            weights: &weights,
+            diag: &diag,
+        };
+        let mut ax = vec![0.0; n];
+        sys.apply(&x1, &mut ax);
+        let res = ax
+            .iter()
+            .zip(&b)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let bn = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(res <= 1e-9 * bn, "residual {res:.2e} of {bn:.2e}");
+    }
+
+    #[test]
     fn multigrid_cg_solves_a_grid_laplacian_with_loose_parts() {
         // A 60 x 50 8-connected grid with random weights, a second small
         // grid, an isolated unknown, and a right-hand side that sums to zero

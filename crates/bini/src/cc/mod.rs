@@ -10,7 +10,8 @@
 //!    connected components are the initial components.
 //! 3. **Fill.** Inside each component, log depth up to a constant by least
 //!    squares over its continuous edges (a spanning-tree start, then CG
-//!    preconditioned by pairwise-aggregation multigrid).
+//!    preconditioned by pairwise-aggregation multigrid; the components are
+//!    independent, so two groups of them are solved side by side).
 //! 4. **Scales.** One log scale per component, fitted to the edges between
 //!    components by IRLS: uniform weights in the first iteration and the first
 //!    after each merge, then BiNI-style bilateral weights times a soft outlier
@@ -42,7 +43,7 @@ use rayon::prelude::*;
 use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection};
 
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
-use edges::{Edges, NO_EDGE};
+use edges::{Edges, PixelSystem, NO_EDGE};
 use graph::{add_gauge_ridge, cg, mg_cg, GraphSystem, UnionFind};
 
 /// Parameters of continuous-components integration; `Default` gives the
@@ -582,11 +583,41 @@ fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
     }
     let mut sys = edges.pixel_system(n, |e| edges.continuous[e].then_some(1.0));
     add_gauge_ridge(&mut sys.diag);
-    let graph = GraphSystem {
-        pairs: &sys.ends,
-        weights: &sys.weights,
-        diag: &sys.diag,
+    // The system is block-diagonal over the components: two groups of whole
+    // components with about equal pixel counts (largest first, each to the
+    // lighter group) are solved side by side. The groups depend on the
+    // components alone, so the result does not depend on the thread count.
+    let n_comp = comp.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
+    let mut size = vec![0usize; n_comp];
+    for &c in comp {
+        size[c as usize] += 1;
+    }
+    let mut order: Vec<usize> = (0..n_comp).collect();
+    order.sort_unstable_by_key(|&c| (std::cmp::Reverse(size[c]), c));
+    let mut group = vec![0u8; n_comp];
+    let mut load = [0usize; 2];
+    for c in order {
+        let g = usize::from(load[1] < load[0]);
+        group[c] = g as u8;
+        load[g] += size[c];
+    }
+    let parts = sys.split(|i| group[comp[i] as usize] as usize);
+    let solve = |part: &(Vec<u32>, PixelSystem)| {
+        let (members, sub) = part;
+        let mut x: Vec<f64> = members.iter().map(|&i| f[i as usize]).collect();
+        let graph = GraphSystem {
+            pairs: &sub.ends,
+            weights: &sub.weights,
+            diag: &sub.diag,
+        };
+        let (iters, _) = mg_cg(&graph, &sub.rhs, &mut x, tol, CG_MAX_ITER);
+        (x, iters)
     };
-    let (iters, _) = mg_cg(&graph, &sys.rhs, &mut f, tol, CG_MAX_ITER);
-    (f, iters)
+    let ((x0, it0), (x1, it1)) = rayon::join(|| solve(&parts[0]), || solve(&parts[1]));
+    for ((members, _), x) in parts.iter().zip([x0, x1]) {
+        for (&i, v) in members.iter().zip(x) {
+            f[i as usize] = v;
+        }
+    }
+    (f, it0.max(it1))
 }
