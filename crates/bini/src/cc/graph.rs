@@ -67,6 +67,8 @@ pub(crate) struct GraphSystem<'a> {
 }
 
 impl GraphSystem<'_> {
+    /// `y = A x` (the tests' independent check of the solvers).
+    #[cfg(test)]
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         for ((yi, &d), &xi) in y.iter_mut().zip(self.diag).zip(x) {
             *yi = d * xi;
@@ -165,13 +167,13 @@ pub(crate) fn mg_cg(
     max_iter: usize,
 ) -> (usize, bool) {
     let mg = Multigrid::new(a);
-    pcg(a, b, x, tol, max_iter, |r, z| mg.apply(r, z))
+    pcg(&mg.levels[0], b, x, tol, max_iter, |r, z| mg.apply(r, z))
 }
 
 /// Preconditioned CG; `precondition(r, z)` writes `z = M^-1 r`. Rows with a
 /// zero diagonal are left alone and do not count in `|b|`.
 fn pcg(
-    a: &GraphSystem<'_>,
+    a: &Csr,
     b: &[f64],
     x: &mut [f64],
     tol: f64,
@@ -337,6 +339,14 @@ impl Csr {
             acc[0] += w * g(j);
         }
         (acc[0] + acc[1]) + (acc[2] + acc[3])
+    }
+
+    /// `y = A x`.
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        assert_eq!(x.len(), self.n());
+        for (i, yi) in y.iter_mut().enumerate() {
+            *yi = self.diag[i] * x[i] - self.row_dot(i, x);
+        }
     }
 
     fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {

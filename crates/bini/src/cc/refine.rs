@@ -25,6 +25,8 @@
 //! steps) gives the same picture (bear 0.017, buddha 0.155, cat 0.034, pot1
 //! 0.437) at about twice the cost.
 
+use rayon::prelude::*;
+
 use super::edges::Edges;
 use super::graph::{add_gauge_ridge, mg_cg, GraphSystem};
 use super::{outlier_factor, residual, SUSPECT_WEIGHT};
@@ -42,18 +44,24 @@ pub(super) fn refine(
     if iterations == 0 || edges.len() == 0 {
         return 0;
     }
-    let mut sys = edges.pixel_system(u.len(), |e| {
-        Some(if edges.continuous[e] {
-            1.0
-        } else {
-            let base = if edges.suspect[e] {
-                SUSPECT_WEIGHT
-            } else {
+    let u_now: &[f64] = u;
+    let weights: Vec<f64> = (0..edges.len())
+        .into_par_iter()
+        .with_min_len(4096)
+        .map(|e| {
+            if edges.continuous[e] {
                 1.0
-            };
-            base * outlier_factor(residual(edges, u, e)).powi(2)
+            } else {
+                let base = if edges.suspect[e] {
+                    SUSPECT_WEIGHT
+                } else {
+                    1.0
+                };
+                base * outlier_factor(residual(edges, u_now, e)).powi(2)
+            }
         })
-    });
+        .collect();
+    let mut sys = edges.pixel_system(u.len(), |e| Some(weights[e]));
     if let Some((pv, lambda)) = prior {
         for (i, p) in pv.iter().enumerate() {
             if p.is_finite() {
