@@ -4,9 +4,11 @@
 //! the authors' code could not run), and goblet with a sparse depth prior.
 //!
 //! Measured with this build (MADE mm, port in brackets): bear 0.018 (0.017),
-//! buddha 0.167 (0.119), cat 0.039 (0.041), cow 0.078 (0.091), goblet 2.20
-//! (9.501), pot1 0.423 (0.392), pot2 0.126 (0.134), reading 0.090 (0.105);
-//! mean without goblet 0.134 (0.128). Without the final refinement
+//! buddha 0.179 (0.119), cat 0.043 (0.041), cow 0.078 (0.091), goblet 1.99
+//! (9.501), pot1 0.426 (0.392), pot2 0.125 (0.134), reading 0.087 (0.105);
+//! mean without goblet 0.137 (0.128). The solver changes of the speed work
+//! (summation orders) moved them within a few per cent (buddha 0.167 →
+//! 0.179, cat 0.039 → 0.043, goblet 2.20 → 1.99). Without the final refinement
 //! (`refine_iterations = 0`, the paper's method as described) bear was 0.039,
 //! cat 0.063 and buddha 0.174: five within 10 %.
 
@@ -31,13 +33,13 @@ const PORT_MADE: [(&str, f64); 8] = [
 /// this many times its measured MADE.
 const MEASURED_MADE: [(&str, f64); 8] = [
     ("bear", 0.018),
-    ("buddha", 0.167),
-    ("cat", 0.039),
+    ("buddha", 0.179),
+    ("cat", 0.043),
     ("cow", 0.078),
-    ("goblet", 2.20),
-    ("pot1", 0.423),
-    ("pot2", 0.126),
-    ("reading", 0.090),
+    ("goblet", 1.99),
+    ("pot1", 0.426),
+    ("pot2", 0.125),
+    ("reading", 0.087),
 ];
 const HEADROOM: f64 = 1.15;
 

@@ -18,7 +18,7 @@
 //! at full weight. It starts from the cc result and takes a few
 //! multigrid-preconditioned CG steps ([`super::CcParams::refine_iterations`]).
 //!
-//! Measured on the eight DiLiGenT objects (MADE mm, without → with, at most
+//! Measured on the eight DiLiGenT objects when it landed (MADE mm, without → with, at most
 //! 5 CG steps): bear 0.039 → 0.018, buddha 0.174 → 0.167, cat 0.063 →
 //! 0.039, cow 0.085 → 0.078, pot2 0.135 → 0.126, reading 0.097 → 0.090,
 //! pot1 0.417 → 0.423, goblet 2.19 → 2.20. Solving it fully (to 1e-4, 8-25
