@@ -135,9 +135,11 @@ impl ExactSolver {
         let chunks = stencil::make_chunks(&problem.segments);
         let mut work = CgWork::new(problem.n);
         let info = pcg::solve(
-            problem,
-            &chunks,
-            a,
+            &pcg::StencilOp {
+                problem,
+                chunks: &chunks,
+                a,
+            },
             inv_diag,
             rhs,
             x,

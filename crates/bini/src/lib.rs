@@ -278,9 +278,11 @@ pub fn integrate_with_progress(
             None => {
                 pcg::jacobi_inverse(&stencil.diag, &mut inv_diag);
                 pcg::solve(
-                    &problem,
-                    &chunks,
-                    &stencil,
+                    &pcg::StencilOp {
+                        problem: &problem,
+                        chunks: &chunks,
+                        a: &stencil,
+                    },
                     &inv_diag,
                     &rhs,
                     &mut z,

@@ -31,10 +31,10 @@ pub(crate) trait Operator: Sync {
 }
 
 /// The BiNI stencil over its chunks of row segments.
-struct StencilOp<'a> {
-    problem: &'a Problem,
-    chunks: &'a [Chunk],
-    a: &'a Stencil,
+pub(crate) struct StencilOp<'a> {
+    pub problem: &'a Problem,
+    pub chunks: &'a [Chunk],
+    pub a: &'a Stencil,
 }
 
 impl Operator for StencilOp<'_> {
@@ -208,32 +208,13 @@ struct Ctx<'a, O> {
     max_iter: usize,
 }
 
-/// Solves the stencil system `A x = rhs` from the warm start in `x`, as
-/// [`solve_op`].
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn solve(
-    problem: &Problem,
-    chunks: &[Chunk],
-    a: &Stencil,
-    inv_diag: &[f64],
-    rhs: &[f64],
-    x: &mut [f64],
-    tol: f64,
-    max_iter: usize,
-    threads: usize,
-    work: &mut CgWork,
-) -> CgInfo {
-    let op = StencilOp { problem, chunks, a };
-    solve_op(&op, inv_diag, rhs, x, tol, max_iter, threads, work)
-}
-
 /// Solves `A x = rhs` from the warm start in `x` with the preconditioner
 /// `diag(inv_diag)`, stopping when `||rhs - A x||_2 <= tol * ||rhs||_2` or
 /// after `max_iter` iterations (or when `p'Ap` stops being positive, which
 /// only a singular inconsistent system gives). The vectors may be longer
 /// than the chunks cover; entries outside every chunk are left alone.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn solve_op<O: Operator>(
+pub(crate) fn solve<O: Operator>(
     op: &O,
     inv_diag: &[f64],
     rhs: &[f64],

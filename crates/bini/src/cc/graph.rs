@@ -1,7 +1,7 @@
 //! Graph helpers for continuous-components integration: union-find, and CG
 //! on a weighted graph Laplacian, Jacobi- or multigrid-preconditioned.
 
-use crate::pcg::{solve_op, CgWork, Operator};
+use crate::pcg::{self, CgWork, Operator};
 
 /// Disjoint sets with path halving and union by size.
 pub(crate) struct UnionFind {
@@ -121,7 +121,7 @@ pub(crate) fn cg(
         1
     };
     let mut work = CgWork::new(n);
-    let info = solve_op(&op, &inv, b, x, tol, max_iter, threads, &mut work);
+    let info = pcg::solve(&op, &inv, b, x, tol, max_iter, threads, &mut work);
     (info.iterations, info.converged)
 }
 
@@ -130,7 +130,7 @@ const CHUNK_ROWS: usize = 1024;
 /// Systems from this many unknowns are solved on two threads.
 pub(crate) const PARALLEL_ROWS: usize = 1024;
 
-/// A [`Csr`] cut into chunks of `rows` rows for [`solve_op`].
+/// A [`Csr`] cut into chunks of `rows` rows for [`pcg::solve`].
 struct CsrOp {
     csr: Csr,
     rows: usize,
@@ -660,7 +660,7 @@ mod tests {
         assert!(op.chunk_count() > 2);
         let solve = |threads| {
             let mut x = vec![0.0; n];
-            let info = solve_op(
+            let info = pcg::solve(
                 &op,
                 &inv,
                 &b,
