@@ -316,15 +316,14 @@ impl Csr {
         }
     }
 
-    /// `sum_k val_k x[col_k]` over row `i`; `x` must have `n` entries (the
-    /// public callers assert it).
-    /// Four accumulators break the chain of dependent additions (rows hold
-    /// about eight entries).
+    /// `sum_k val_k x[col_k]` over row `i`; `x` must have at least `n`
+    /// entries (every caller asserts it). Four accumulators break the chain
+    /// of dependent additions (rows hold about eight entries).
     #[inline(always)]
     fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
         let r = self.row(i);
         let (cols, vals) = (&self.col[r.clone()], &self.val[r]);
-        // SAFETY (all gathers below): column indices are < n = x.len() by
+        // SAFETY (all gathers below): column indices are < n <= x.len() by
         // construction.
         let g = |j: u32| unsafe { *x.get_unchecked(j as usize) };
         let mut acc = [0.0f64; 4];
