@@ -4,11 +4,12 @@
 //! the authors' code could not run), and goblet with a sparse depth prior.
 //!
 //! Measured with this build (MADE mm, port in brackets): bear 0.018 (0.017),
-//! buddha 0.179 (0.119), cat 0.043 (0.041), cow 0.078 (0.091), goblet 1.99
-//! (9.501), pot1 0.426 (0.392), pot2 0.125 (0.134), reading 0.087 (0.105);
-//! mean without goblet 0.137 (0.128). The solver changes of the speed work
-//! (summation orders) moved them within a few per cent (buddha 0.167 →
-//! 0.179, cat 0.039 → 0.043, goblet 2.20 → 1.99). Without the final refinement
+//! buddha 0.171 (0.119), cat 0.043 (0.041), cow 0.078 (0.091), goblet 1.99
+//! (9.501), pot1 0.425 (0.392), pot2 0.125 (0.134), reading 0.087 (0.105);
+//! mean without goblet 0.135 (0.128). The solver changes of the speed work
+//! (summation orders, multigrid for buddha's cold scale solves) moved them
+//! within a few per cent (buddha 0.167 → 0.171, cat 0.039 → 0.043, goblet
+//! 2.20 → 1.99). Without the final refinement
 //! (`refine_iterations = 0`, the paper's method as described) bear was 0.039,
 //! cat 0.063 and buddha 0.174: five within 10 %.
 
@@ -33,11 +34,11 @@ const PORT_MADE: [(&str, f64); 8] = [
 /// this many times its measured MADE.
 const MEASURED_MADE: [(&str, f64); 8] = [
     ("bear", 0.018),
-    ("buddha", 0.179),
+    ("buddha", 0.171),
     ("cat", 0.043),
     ("cow", 0.078),
     ("goblet", 1.99),
-    ("pot1", 0.426),
+    ("pot1", 0.425),
     ("pot2", 0.125),
     ("reading", 0.087),
 ];

@@ -16,7 +16,9 @@
 //!    components by IRLS: uniform weights in the first iteration and the first
 //!    after each merge, then BiNI-style bilateral weights times a soft outlier
 //!    factor `sigmoid(3.89 (-log10 |r| - 4))` (0.02 at |r| = 1e-3, 0.98 at
-//!    1e-5). Suspect edges enter with a fixed small weight.
+//!    1e-5). Suspect edges enter with a fixed small weight. The solves are
+//!    Jacobi CG on two threads, except the cold uniform-weight one after a
+//!    merge of many components, which uses the multigrid.
 //! 5. **Merging.** Every [`CcParams::merge_every`] iterations, or once the
 //!    relative energy change is below [`CcParams::merge_tol`], each component
 //!    picks its crossing edge with the smallest |residual| and components
@@ -85,6 +87,14 @@ pub struct CcParams {
 
 /// Work items per parallel task (and the fixed chunk of the energy sums).
 const PAR_MIN: usize = 4096;
+
+/// From this many components the cold, uniform-weight scale solve right
+/// after a merge uses multigrid-preconditioned CG instead of Jacobi
+/// (measured: plant with stand-in focal lengths 900, 1188 and 1600 took
+/// 6.8 / 6.5 / 6.3 s against 7.3 / 7.9 / 7.7 s; DiLiGenT, whose largest count
+/// is buddha's 13,884, unchanged in time). Multigrid for the reweighted
+/// solves was no faster than Jacobi.
+const MG_COLD_COMPONENTS: usize = 10_000;
 
 /// Weight of a suspect edge (ratio out of range) relative to a normal one.
 const SUSPECT_WEIGHT: f64 = 1e-3;
@@ -270,7 +280,14 @@ pub fn integrate_cc(
             weights: &pairs.weights,
             diag: &diag,
         };
-        let (cg_iters, cg_ok) = cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER);
+        // The first solve after a merge starts cold with uniform weights:
+        // multigrid's ground (plant, 155k components: 11 iterations against
+        // Jacobi's 604). Reweighted solves start warm and stay on Jacobi.
+        let (cg_iters, cg_ok) = if since_merge == 1 && n_comp >= MG_COLD_COMPONENTS {
+            mg_cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
+        } else {
+            cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
+        };
         let t2 = Instant::now();
         u.par_iter_mut()
             .with_min_len(PAR_MIN)
