@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use relief_geom::NormalFrame;
 use serde_json::Value;
 
 /// Benchmark both solver modes on every object under a folder.
@@ -40,6 +41,25 @@ pub struct BenchArgs {
     /// Runs per object and mode; the median wall time is reported.
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
+    /// Also run `cc` on objects without a K.txt, with a stand-in pinhole of
+    /// this focal length in pixels centred on the image (the
+    /// continuous-components reference timed Fig5_plant with 1188, its width).
+    #[arg(long, value_name = "PX")]
+    pub stand_in_focal: Option<f64>,
+}
+
+/// Writes a K.txt for a pinhole of focal length `focal` px centred on the
+/// image of `normal_map` (pixel centres at integer coordinates).
+fn write_stand_in_k(normal_map: &Path, focal: f64, path: &Path) -> Result<()> {
+    let (w, h) = relief_io::read_normal_map(normal_map, NormalFrame::OpenGl, [false; 3])?
+        .normals
+        .size();
+    let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(path, format!("{focal} 0 {cx}\n0 {focal} {cy}\n0 0 1\n"))?;
+    Ok(())
 }
 
 /// One row of the reference's table.
@@ -165,11 +185,19 @@ impl BenchArgs {
                 .map(|(_, r)| r.clone())
                 .unwrap_or_default();
             for mode in &self.modes {
-                let perspective = dir.join("K.txt").exists();
-                if mode == "cc" && !perspective {
-                    continue;
-                }
+                let own_k = dir.join("K.txt");
                 let out = scratch.join(name.replace('/', "_")).join(mode);
+                let k_path = match (own_k.exists(), mode == "cc", self.stand_in_focal) {
+                    (true, _, _) => Some(own_k),
+                    (false, true, Some(focal)) => {
+                        let k = scratch.join(name.replace('/', "_")).join("stand-in-K.txt");
+                        write_stand_in_k(&dir.join("normal_map.png"), focal, &k)?;
+                        println!("{name}: cc with a stand-in camera, f = {focal} px, centred");
+                        Some(k)
+                    }
+                    (false, true, None) => continue,
+                    (false, false, _) => None,
+                };
                 let mut cmd = Command::new(&exe);
                 cmd.arg("integrate")
                     .arg(dir.join("normal_map.png"))
@@ -181,8 +209,8 @@ impl BenchArgs {
                     cmd.args(["--solver", mode]);
                 }
                 cmd.args(["--quiet", "--json", "-o"]).arg(&out);
-                if dir.join("K.txt").exists() {
-                    cmd.arg("--intrinsics").arg(dir.join("K.txt"));
+                if let Some(k) = &k_path {
+                    cmd.arg("--intrinsics").arg(k);
                 }
                 if dir.join("depth_gt.npz").exists() {
                     cmd.arg("--gt-depth").arg(dir.join("depth_gt.npz"));

@@ -1,0 +1,78 @@
+//! `bini bench` on a folder whose object has no K.txt: `cc` is skipped unless
+//! `--stand-in-focal` gives it a centred pinhole, and that stand-in camera is
+//! the one an explicit K.txt with the same numbers gives.
+
+mod common;
+
+use common::{bini_ok, sample, stdout_json, Scratch};
+use serde_json::Value;
+
+/// The sample's normal map and mask (160 x 120), without its K.txt.
+fn folder_without_camera(scratch: &Scratch) -> std::path::PathBuf {
+    let obj = scratch.join("data/obj");
+    std::fs::create_dir_all(&obj).unwrap();
+    for f in ["normal_map.png", "mask.png"] {
+        std::fs::copy(sample(f), obj.join(f)).unwrap();
+    }
+    scratch.join("data")
+}
+
+fn bench_rows(scratch: &Scratch, extra: &[&str]) -> Vec<Value> {
+    let json = scratch.join("bench.json");
+    let _ = std::fs::remove_file(&json);
+    let data = folder_without_camera(scratch);
+    let mut args: Vec<String> = vec![
+        "bench".into(),
+        data.display().to_string(),
+        "--modes".into(),
+        "cc".into(),
+        "--repeat".into(),
+        "1".into(),
+        "--reference".into(),
+        scratch.join("no-reference").display().to_string(),
+        "--json".into(),
+        json.display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    bini_ok(&args);
+    serde_json::from_str::<Vec<Value>>(&std::fs::read_to_string(&json).unwrap()).unwrap()
+}
+
+#[test]
+fn cc_needs_a_camera_or_a_stand_in() {
+    let scratch = Scratch::new("bench");
+    assert!(bench_rows(&scratch, &[]).is_empty());
+
+    let rows = bench_rows(&scratch, &["--stand-in-focal", "160"]);
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    let row = &rows[0];
+    assert_eq!(row["object"], "obj");
+    assert_eq!(row["mode"], "cc");
+
+    // The same camera written out by hand: fx = fy = 160, centre (79.5, 59.5).
+    let k = scratch.join("K.txt");
+    std::fs::write(&k, "160 0 79.5\n0 160 59.5\n0 0 1\n").unwrap();
+    let data = scratch.join("data/obj");
+    let out = bini_ok([
+        "integrate".as_ref(),
+        data.join("normal_map.png").as_os_str(),
+        "--mask".as_ref(),
+        data.join("mask.png").as_os_str(),
+        "--intrinsics".as_ref(),
+        k.as_os_str(),
+        "--method".as_ref(),
+        "cc".as_ref(),
+        "--quiet".as_ref(),
+        "--json".as_ref(),
+        "-o".as_ref(),
+        scratch.join("out").as_os_str(),
+    ]);
+    let report = stdout_json(&out);
+    assert_eq!(row["iterations"], report["iterations"]);
+    assert_eq!(row["pixels"], report["pixels"]);
+    let (a, b) = (
+        row["energy"].as_f64().unwrap(),
+        report["energy"].as_f64().unwrap(),
+    );
+    assert!(a == b, "energy {a} vs {b}");
+}
