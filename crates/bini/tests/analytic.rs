@@ -136,13 +136,80 @@ fn step_pieces_are_kept_where_equal_weights_smear_them() {
             "k = 0 should smear the step ({}): {smooth:.2e}",
             projection.name()
         );
-        assert!(bini < 1.5e-2, "step {}: {bini:.2e}", projection.name());
+        // Not 1e-3 at this size: see the next test for why, and how it scales.
+        let bound = match projection {
+            Projection::Orthographic { .. } => 6e-3,
+            Projection::Perspective(_) => 1.3e-2,
+        };
+        assert!(bini < bound, "step {}: {bini:.2e}", projection.name());
         assert!(
             bini * 10.0 < smooth,
             "step {}: bini {bini:.2e} vs k = 0 {smooth:.2e}",
             projection.name()
         );
     }
+}
+
+/// Piece 0 of the step integrated at `w x h`, orthographic, default BiNI,
+/// with the mask cut to `mask(col, column)`; relative RMSE of piece 0 without
+/// its last column, and the run's output.
+fn step_piece0(
+    w: usize,
+    h: usize,
+    mask: impl Fn(usize, usize) -> bool,
+) -> (f64, relief_bini::BiniOutput, usize) {
+    let (surface, _) = step();
+    let Surface::Step(p) = surface else {
+        unreachable!()
+    };
+    let column = p.column(w);
+    let projection = default_orthographic();
+    let r = render(&surface, w, h, &projection);
+    let cut = Grid::from_fn(w, h, |c, row| r.mask.at(c, row) && mask(c, column));
+    let out = integrate(&r.normals, &cut, &projection, &BiniParams::default()).unwrap();
+    let piece0 = Grid::from_fn(w, h, |c, row| {
+        (c + 1 < column).then(|| r.pieces.at(c, row)).flatten()
+    });
+    let e = relative_rmse_ls(&out.depth, &r.depth, &piece0, Alignment::Offset).unwrap();
+    (e, out, column)
+}
+
+#[test]
+fn the_step_error_is_the_first_column_past_the_jump_joined_to_piece_0() {
+    // Why the step's pieces miss 1e-3 at 128 x 96 (the reference BiNI, which
+    // the parity tests match, computes the same): BiNI ends with the first
+    // column of piece 1 joined to piece 0 (its right equation cut, its left
+    // one kept). That column carries piece 1's normals, whose vertical slope
+    // differs from piece 0's by the jump's change along the line, so it bends
+    // the whole of piece 0 by about a pixel. Piece 0 alone comes back exact;
+    // piece 0 plus that one column reproduces the full error; the error is
+    // about one pixel against a range that grows with the image, so it halves
+    // when the size doubles (measured: 4.7e-3, 2.4e-3, 1.2e-3, 1.0e-3 at
+    // widths 128, 256, 512, 640; perspective 1.0e-2 to 2.0e-3).
+    let (full, out, column) = step_piece0(W, H, |_, _| true);
+    let (alone, _, _) = step_piece0(W, H, |c, column| c < column);
+    let (plus_one, _, _) = step_piece0(W, H, |c, column| c <= column);
+    println!("piece 0: full {full:.2e}, alone {alone:.2e}, plus one column {plus_one:.2e}");
+    assert!(alone < 2e-4, "piece 0 alone: {alone:.2e}");
+    assert!(
+        (plus_one / full - 1.0).abs() < 0.25,
+        "piece 0 plus one column {plus_one:.2e} vs the full step {full:.2e}"
+    );
+    assert!(full > 10.0 * alone, "full {full:.2e} vs alone {alone:.2e}");
+    // The join: the first column past the jump has its right equation cut
+    // (weight near 0, so its left one near 1) on most rows.
+    let joined = (0..H)
+        .filter(|&row| out.weights_horizontal.at(column, row) < 1e-3)
+        .count();
+    assert!(joined * 10 >= H * 8, "{joined} of {H} rows joined");
+    // About a pixel of bend against a growing range: half the error at twice
+    // the size.
+    let (double, _, _) = step_piece0(2 * W, 2 * H, |_, _| true);
+    println!("piece 0 at {}x{}: {double:.2e}", 2 * W, 2 * H);
+    assert!(
+        (0.4..0.6).contains(&(double / full)),
+        "{double:.2e} at twice the size vs {full:.2e}"
+    );
 }
 
 #[test]
