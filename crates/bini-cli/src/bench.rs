@@ -172,6 +172,10 @@ impl BenchArgs {
         // Per mode over DiLiGenT: process seconds, reference seconds, MADE,
         // objects, integration seconds.
         let mut totals: Vec<(String, f64, f64, f64, usize, f64)> = Vec::new();
+        // Machine calibration: the reference mode's inner CG, in ns per pixel
+        // per CG iteration (pixel-iterations, solve seconds), over every
+        // reference-mode row.
+        let mut calibration = (0.0f64, 0.0f64);
         for (name, dir) in objects(&self.data)? {
             if !self.only.is_empty() && !self.only.iter().any(|o| name.contains(o.as_str())) {
                 continue;
@@ -256,6 +260,16 @@ impl BenchArgs {
                     fmt(rf.seconds.map(|s| s / seconds), 2),
                     fmt(rf.made, 3),
                 );
+                if mode == "reference" {
+                    if let (Some(px), Some(cg), Some(solve)) = (
+                        r["pixels"].as_f64(),
+                        r["cg_iterations"].as_f64(),
+                        r["seconds"]["solve"].as_f64(),
+                    ) {
+                        calibration.0 += px * cg;
+                        calibration.1 += solve;
+                    }
+                }
                 if name.starts_with("Fig7_diligent/") {
                     match totals.iter_mut().find(|t| t.0 == *mode) {
                         Some(t) => {
@@ -288,6 +302,14 @@ impl BenchArgs {
                 "DiLiGenT ({n} objects), {mode}: {s:.3} s total ({integrate_s:.3} s integrating) vs reference {rs:.2} s ({:.2}x), mean MADE {:.3} mm",
                 rs / s,
                 made / *n as f64
+            );
+        }
+        if calibration.0 > 0.0 {
+            println!(
+                "machine: the reference mode's inner CG ran at {:.2} ns per pixel per CG iteration \
+                 (on DiLiGenT's eight, the prototype in bini-upstream.md measured 2.06 ns on 2 threads \
+                 on this machine kind; higher means a slower machine today, and the times above scale with it)",
+                calibration.1 / calibration.0 * 1e9
             );
         }
         if let Some(side) = self.large {

@@ -76,3 +76,35 @@ fn cc_needs_a_camera_or_a_stand_in() {
     );
     assert!(a == b, "energy {a} vs {b}");
 }
+
+#[test]
+fn the_reference_mode_prints_its_ns_per_pixel_per_cg_iteration() {
+    // The machine line: solve seconds over pixels times CG iterations, from the
+    // same run's reference-mode report.
+    let scratch = Scratch::new("bench-machine");
+    let data = folder_without_camera(&scratch);
+    let out = bini_ok([
+        "bench".as_ref(),
+        data.as_os_str(),
+        "--modes".as_ref(),
+        "reference".as_ref(),
+        "--repeat".as_ref(),
+        "1".as_ref(),
+        "--reference".as_ref(),
+        scratch.join("no-reference").as_os_str(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("machine: "))
+        .unwrap_or_else(|| panic!("no machine line in:\n{text}"));
+    let ns: f64 = line
+        .split(" ran at ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no number in {line}"));
+    // A CG iteration touches a few vectors per pixel: well above 0.1 ns and
+    // far below a microsecond on any machine this runs on.
+    assert!((0.1..1000.0).contains(&ns), "{ns} ns in {line}");
+}
