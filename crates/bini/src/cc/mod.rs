@@ -34,6 +34,7 @@
 //! Only ray directions enter, so the method needs a camera: orthographic input
 //! is refused with [`BiniError::NeedsCamera`].
 
+mod crossing;
 pub(crate) mod edges;
 mod graph;
 mod refine;
@@ -45,6 +46,7 @@ use rayon::prelude::*;
 use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection};
 
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
+use crossing::{crossing_edges, gather, Pairs};
 use edges::{Edges, PixelSystem, NO_EDGE};
 use graph::{add_gauge_ridge, cg, mg_cg, GraphSystem, UnionFind};
 
@@ -218,7 +220,8 @@ pub fn integrate_cc(
 
     let mut s = vec![0.0; n_comp];
     let mut crossing = crossing_edges(&edges, &comp, None);
-    let mut pairs = Pairs::new(&edges, &comp, &crossing);
+    let mut cross = gather(&edges, &crossing, &f, &comp, &scale2);
+    let mut pairs = Pairs::new(&cross, n_comp);
     let mut since_merge = 0usize;
     let mut energy_prev = f64::INFINITY;
     let mut u = f.clone();
@@ -230,39 +233,24 @@ pub fn integrate_cc(
         let t0 = Instant::now();
         // Edge weights: uniform right after a merge, then bilateral times
         // the soft outlier factor.
-        crossing
+        let uniform = since_merge == 1;
+        cross
             .par_iter()
             .with_min_len(PAR_MIN)
-            .map(|&e| {
-                let e = e as usize;
-                let base = if edges.suspect[e] {
-                    SUSPECT_WEIGHT
-                } else {
-                    1.0
-                };
-                if since_merge == 1 {
-                    base
-                } else {
-                    let r = residual(&edges, &u, e);
-                    base * bilateral(&edges, &u, &scale2, e, params.k) * outlier_factor(r)
-                }
-            })
+            .map(|x| x.weight(&s, params.k, uniform))
             .collect_into_vec(&mut weights);
         // The component system: sum_e W_e (s_A - s_B - c_e)^2 (+ prior).
         let mut diag = vec![0.0; n_comp];
         let mut rhs = vec![0.0; n_comp];
         pairs.weights.iter_mut().for_each(|v| *v = 0.0);
-        for (j, &e) in crossing.iter().enumerate() {
-            let e = e as usize;
-            let (a, b) = (edges.a[e] as usize, edges.b[e] as usize);
-            let (ca, cb) = (comp[a] as usize, comp[b] as usize);
-            let wt = weights[j];
-            let c = edges.log_ratio[e] - f[a] + f[b];
+        for ((x, &wt), &pair) in cross.iter().zip(&weights).zip(&pairs.of_edge) {
+            let (ca, cb) = (x.ca as usize, x.cb as usize);
+            let c = x.target;
             diag[ca] += wt;
             diag[cb] += wt;
             rhs[ca] += wt * c;
             rhs[cb] -= wt * c;
-            pairs.weights[pairs.of_edge[j] as usize] += wt;
+            pairs.weights[pair as usize] += wt;
         }
         if let Some((pv, lambda)) = &prior {
             for i in 0..n {
@@ -294,14 +282,14 @@ pub fn integrate_cc(
             .zip(f.par_iter().zip(comp.par_iter()))
             .for_each(|(ui, (fi, &c))| *ui = fi + s[c as usize]);
         // Fixed chunks, summed in order: the same energy on any thread count.
-        let partial: Vec<f64> = crossing
+        let partial: Vec<f64> = cross
             .par_chunks(PAR_MIN)
             .zip(weights.par_chunks(PAR_MIN))
-            .map(|(es, ws)| {
-                es.iter()
+            .map(|(xs, ws)| {
+                xs.iter()
                     .zip(ws)
-                    .map(|(&e, &wt)| {
-                        let r = residual(&edges, &u, e as usize);
+                    .map(|(x, &wt)| {
+                        let r = x.residual(&s);
                         wt * r * r
                     })
                     .sum::<f64>()
@@ -346,7 +334,8 @@ pub fn integrate_cc(
             n_comp = count;
             s = vec![0.0; n_comp];
             crossing = crossing_edges(&edges, &comp, Some(&crossing));
-            pairs = Pairs::new(&edges, &comp, &crossing);
+            cross = gather(&edges, &crossing, &f, &comp, &scale2);
+            pairs = Pairs::new(&cross, n_comp);
             since_merge = 0;
             energy_prev = f64::INFINITY;
             info.merges += 1;
@@ -493,74 +482,6 @@ fn prior_log(prior: Option<&DepthPrior>, pixels: &[u32]) -> Option<(Vec<f64>, f6
 #[inline]
 fn residual(edges: &Edges, u: &[f64], e: usize) -> f64 {
     u[edges.a[e] as usize] - u[edges.b[e] as usize] - edges.log_ratio[e]
-}
-
-/// BiNI's bilateral weight of edge `e`, from log-depth differences (BiNI
-/// weighs by the differences of the current depth, not by residuals): the sum
-/// of its two endpoints' one-sided weights, each
-/// `sigmoid(k s^2 (d_opposite^2 - d^2))` with `d` the log-depth difference
-/// along the edge and `d_opposite` along the edge on the far side of that
-/// endpoint (0.5 when there is none); `s` is the pixel's focal length times
-/// facing cosine, the scale of BiNI's perspective equations.
-fn bilateral(edges: &Edges, u: &[f64], scale2: &[f64], e: usize, k: f64) -> f64 {
-    let d = edges.dir[e] as usize;
-    let diff = |e: usize| u[edges.a[e] as usize] - u[edges.b[e] as usize];
-    let de = diff(e);
-    let side = |p: usize, opposite: u32| {
-        if opposite == NO_EDGE {
-            0.5
-        } else {
-            let dopp = diff(opposite as usize);
-            sigmoid(scale2[p] * (dopp * dopp - de * de), k)
-        }
-    };
-    let (a, b) = (edges.a[e] as usize, edges.b[e] as usize);
-    side(a, edges.dirs[8 * a + 4 + d]) + side(b, edges.dirs[8 * b + d])
-}
-
-/// Edges whose endpoints lie in different components (from `from` or all).
-fn crossing_edges(edges: &Edges, comp: &[u32], from: Option<&[u32]>) -> Vec<u32> {
-    let keep = |e: u32| comp[edges.a[e as usize] as usize] != comp[edges.b[e as usize] as usize];
-    match from {
-        Some(list) => list.iter().copied().filter(|&e| keep(e)).collect(),
-        None => (0..edges.len() as u32).filter(|&e| keep(e)).collect(),
-    }
-}
-
-/// The distinct component pairs of the crossing edges.
-struct Pairs {
-    ends: Vec<(u32, u32)>,
-    weights: Vec<f64>,
-    of_edge: Vec<u32>,
-}
-
-impl Pairs {
-    fn new(edges: &Edges, comp: &[u32], crossing: &[u32]) -> Self {
-        let key = |e: u32| {
-            let (ca, cb) = (
-                comp[edges.a[e as usize] as usize],
-                comp[edges.b[e as usize] as usize],
-            );
-            (ca.min(cb), ca.max(cb))
-        };
-        let mut order: Vec<u32> = (0..crossing.len() as u32).collect();
-        order.sort_unstable_by_key(|&j| key(crossing[j as usize]));
-        let mut ends = Vec::new();
-        let mut of_edge = vec![0u32; crossing.len()];
-        for &j in &order {
-            let kj = key(crossing[j as usize]);
-            if ends.last() != Some(&kj) {
-                ends.push(kj);
-            }
-            of_edge[j as usize] = (ends.len() - 1) as u32;
-        }
-        let weights = vec![0.0; ends.len()];
-        Self {
-            ends,
-            weights,
-            of_edge,
-        }
-    }
 }
 
 /// Log depth per pixel, up to one constant per component, from the
