@@ -111,10 +111,7 @@ pub(crate) fn cg(
         .iter()
         .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
         .collect();
-    let op = CsrOp {
-        csr: Csr::from_pairs(a.diag.to_vec(), a.pairs, a.weights),
-        rows: CHUNK_ROWS,
-    };
+    let op = CsrOp::new(Csr::from_pairs(a.diag.to_vec(), a.pairs, a.weights));
     let threads = if n >= PARALLEL_ROWS {
         std::thread::available_parallelism().map_or(1, |v| v.get().min(2))
     } else {
@@ -134,6 +131,22 @@ pub(crate) const PARALLEL_ROWS: usize = 1024;
 struct CsrOp {
     csr: Csr,
     rows: usize,
+    /// The column indices as `u16` when every one fits (systems of up to
+    /// 65,536 unknowns): the CG streams the whole matrix every iteration,
+    /// and 10 bytes per entry instead of 12 is that much less traffic. The
+    /// same products in the same order, so the same bits.
+    col16: Option<Vec<u16>>,
+}
+
+impl CsrOp {
+    fn new(csr: Csr) -> Self {
+        let col16 = (csr.n() <= 1 << 16).then(|| csr.col.iter().map(|&c| c as u16).collect());
+        Self {
+            csr,
+            rows: CHUNK_ROWS,
+            col16,
+        }
+    }
 }
 
 impl Operator for CsrOp {
@@ -149,10 +162,22 @@ impl Operator for CsrOp {
         let m = &self.csr;
         assert!(x.len() >= m.n());
         let mut dot = 0.0;
-        for (i, yi) in (a..b).zip(y.iter_mut()) {
-            let s = m.diag[i] * x[i] - m.row_dot(i, x);
-            *yi = s;
-            dot += x[i] * s;
+        match &self.col16 {
+            Some(col16) => {
+                for (i, yi) in (a..b).zip(y.iter_mut()) {
+                    let r = m.row(i);
+                    let s = m.diag[i] * x[i] - row_dot(&col16[r.clone()], &m.val[r], x);
+                    *yi = s;
+                    dot += x[i] * s;
+                }
+            }
+            None => {
+                for (i, yi) in (a..b).zip(y.iter_mut()) {
+                    let s = m.diag[i] * x[i] - m.row_dot(i, x);
+                    *yi = s;
+                    dot += x[i] * s;
+                }
+            }
         }
         dot
     }
@@ -317,27 +342,11 @@ impl Csr {
     }
 
     /// `sum_k val_k x[col_k]` over row `i`; `x` must have at least `n`
-    /// entries (every caller asserts it). Four accumulators break the chain
-    /// of dependent additions (rows hold about eight entries).
+    /// entries (every caller asserts it).
     #[inline(always)]
     fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
         let r = self.row(i);
-        let (cols, vals) = (&self.col[r.clone()], &self.val[r]);
-        // SAFETY (all gathers below): column indices are < n <= x.len() by
-        // construction.
-        let g = |j: u32| unsafe { *x.get_unchecked(j as usize) };
-        let mut acc = [0.0f64; 4];
-        let mut cc = cols.chunks_exact(4);
-        let mut vc = vals.chunks_exact(4);
-        for (c4, v4) in (&mut cc).zip(&mut vc) {
-            for l in 0..4 {
-                acc[l] += v4[l] * g(c4[l]);
-            }
-        }
-        for (&j, &w) in cc.remainder().iter().zip(vc.remainder()) {
-            acc[0] += w * g(j);
-        }
-        (acc[0] + acc[1]) + (acc[2] + acc[3])
+        row_dot(&self.col[r.clone()], &self.val[r], x)
     }
 
     /// `y = A x`.
@@ -354,6 +363,47 @@ impl Csr {
             r[i] = b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
         }
     }
+}
+
+/// A column index of a [`Csr`] row, stored as `u32` or `u16`.
+trait ColumnIndex: Copy {
+    fn index(self) -> usize;
+}
+
+impl ColumnIndex for u32 {
+    #[inline(always)]
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+impl ColumnIndex for u16 {
+    #[inline(always)]
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// `sum_k vals_k x[cols_k]` over one row; every column index must be below
+/// `x.len()`. Four accumulators break the chain of dependent additions (rows
+/// hold about eight entries).
+#[inline(always)]
+fn row_dot<C: ColumnIndex>(cols: &[C], vals: &[f64], x: &[f64]) -> f64 {
+    // SAFETY (all gathers below): column indices are < n <= x.len() by
+    // construction (the callers assert x.len() >= n).
+    let g = |j: C| unsafe { *x.get_unchecked(j.index()) };
+    let mut acc = [0.0f64; 4];
+    let mut cc = cols.chunks_exact(4);
+    let mut vc = vals.chunks_exact(4);
+    for (c4, v4) in (&mut cc).zip(&mut vc) {
+        for l in 0..4 {
+            acc[l] += v4[l] * g(c4[l]);
+        }
+    }
+    for (&j, &w) in cc.remainder().iter().zip(vc.remainder()) {
+        acc[0] += w * g(j);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// Pairwise-aggregation multigrid for graph Laplacians (plus diagonal), used
@@ -652,10 +702,7 @@ mod tests {
         }
         let b: Vec<f64> = (0..n).map(|i| ((i * 13) % 17) as f64 - 8.0).collect();
         let inv: Vec<f64> = diag.iter().map(|d| 1.0 / d).collect();
-        let op = CsrOp {
-            csr: Csr::from_pairs(diag.clone(), &pairs, &weights),
-            rows: CHUNK_ROWS,
-        };
+        let op = CsrOp::new(Csr::from_pairs(diag.clone(), &pairs, &weights));
         assert!(op.chunk_count() > 2);
         let solve = |threads| {
             let mut x = vec![0.0; n];
