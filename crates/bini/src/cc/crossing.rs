@@ -10,6 +10,7 @@
 //! operation, so the results are bit-identical to evaluating on `u`.
 
 use super::edges::{Edges, NO_EDGE};
+use super::graph::UnionFind;
 use super::{outlier_factor, sigmoid, PAR_MIN, SUSPECT_WEIGHT};
 use rayon::prelude::*;
 
@@ -85,13 +86,11 @@ impl CrossEdge {
     }
 }
 
-/// Edges whose endpoints lie in different components (from `from` or all).
-pub(super) fn crossing_edges(edges: &Edges, comp: &[u32], from: Option<&[u32]>) -> Vec<u32> {
-    let keep = |e: u32| comp[edges.a[e as usize] as usize] != comp[edges.b[e as usize] as usize];
-    match from {
-        Some(list) => list.iter().copied().filter(|&e| keep(e)).collect(),
-        None => (0..edges.len() as u32).filter(|&e| keep(e)).collect(),
-    }
+/// Edges whose endpoints lie in different components.
+pub(super) fn crossing_edges(edges: &Edges, comp: &[u32]) -> Vec<u32> {
+    (0..edges.len() as u32)
+        .filter(|&e| comp[edges.a[e as usize] as usize] != comp[edges.b[e as usize] as usize])
+        .collect()
 }
 
 /// The records of the edges `crossing`, for fill `f`, labels `comp` and
@@ -143,6 +142,71 @@ pub(super) fn gather(
                     side(a, edges.dirs[8 * a + 4 + d]),
                     side(b, edges.dirs[8 * b + d]),
                 ],
+            }
+        })
+        .collect()
+}
+
+/// Boruvka step: each component picks its crossing edge with the smallest
+/// |residual| (suspect edges last; the first in record order on ties) and
+/// components merge along the picks. Returns the new label of every old
+/// component and the new count.
+pub(super) fn boruvka(cross: &[CrossEdge], s: &[f64], n_comp: usize) -> (Vec<u32>, usize) {
+    let mut best = vec![(f64::INFINITY, u32::MAX); n_comp];
+    for (j, x) in cross.iter().enumerate() {
+        let r = x.residual(s).abs();
+        let r = if x.base != 1.0 { r + 1e3 } else { r };
+        for c in [x.ca, x.cb] {
+            let slot = &mut best[c as usize];
+            if r < slot.0 {
+                *slot = (r, j as u32);
+            }
+        }
+    }
+    let mut cuf = UnionFind::new(n_comp);
+    for &(_, j) in &best {
+        if j != u32::MAX {
+            let x = &cross[j as usize];
+            cuf.union(x.ca, x.cb);
+        }
+    }
+    cuf.labels()
+}
+
+/// The records after a merge that moved every pixel's fill to
+/// `f + s[comp]` and relabelled components by `relabel`: the edges that
+/// still cross, in the same order, updated the way [`gather`] would compute
+/// them from the new fill and labels (the same operations, so the same
+/// bits), without touching the per-pixel tables.
+pub(super) fn after_merge(cross: &[CrossEdge], s: &[f64], relabel: &[u32]) -> Vec<CrossEdge> {
+    let side = |sd: &Side| {
+        if sd.comp[0] == u32::MAX {
+            *sd
+        } else {
+            let (c0, c1) = (sd.comp[0] as usize, sd.comp[1] as usize);
+            Side {
+                scale2: sd.scale2,
+                f: [sd.f[0] + s[c0], sd.f[1] + s[c1]],
+                comp: [relabel[c0], relabel[c1]],
+            }
+        }
+    };
+    cross
+        .par_iter()
+        .with_min_len(PAR_MIN)
+        .filter(|x| relabel[x.ca as usize] != relabel[x.cb as usize])
+        .map(|x| {
+            let fa = x.fa + s[x.ca as usize];
+            let fb = x.fb + s[x.cb as usize];
+            CrossEdge {
+                fa,
+                fb,
+                log_ratio: x.log_ratio,
+                target: x.log_ratio - fa + fb,
+                base: x.base,
+                ca: relabel[x.ca as usize],
+                cb: relabel[x.cb as usize],
+                side: [side(&x.side[0]), side(&x.side[1])],
             }
         })
         .collect()
@@ -231,7 +295,7 @@ mod tests {
     #[test]
     fn records_give_the_per_pixel_formulas_bit_for_bit() {
         let (edges, comp, _, f, s, scale2) = setup();
-        let crossing = crossing_edges(&edges, &comp, None);
+        let crossing = crossing_edges(&edges, &comp);
         assert!(!crossing.is_empty());
         let cross = gather(&edges, &crossing, &f, &comp, &scale2);
         let u: Vec<f64> = f
@@ -276,7 +340,7 @@ mod tests {
     #[test]
     fn pairs_are_sorted_distinct_and_map_every_edge() {
         let (edges, comp, n_comp, f, _, scale2) = setup();
-        let crossing = crossing_edges(&edges, &comp, None);
+        let crossing = crossing_edges(&edges, &comp);
         let cross = gather(&edges, &crossing, &f, &comp, &scale2);
         let pairs = Pairs::new(&cross, n_comp);
         // Columns 0-1, 2-3, 4-5, 6: neighbouring components only.
@@ -285,5 +349,32 @@ mod tests {
         for (x, &p) in cross.iter().zip(&pairs.of_edge) {
             assert_eq!(pairs.ends[p as usize], (x.ca.min(x.cb), x.ca.max(x.cb)));
         }
+    }
+
+    #[test]
+    fn a_merge_updates_the_records_as_a_fresh_gather_would() {
+        let (edges, comp, n_comp, f, s, scale2) = setup();
+        let cross = gather(&edges, &crossing_edges(&edges, &comp), &f, &comp, &scale2);
+        let (relabel, count) = boruvka(&cross, &s, n_comp);
+        // Four components in a row: every one picks a neighbour, so the
+        // count at least halves.
+        assert!(count <= n_comp / 2 && count >= 1, "{count}");
+        let merged = after_merge(&cross, &s, &relabel);
+        let f2: Vec<f64> = f
+            .iter()
+            .zip(&comp)
+            .map(|(fi, &c)| fi + s[c as usize])
+            .collect();
+        let comp2: Vec<u32> = comp.iter().map(|&c| relabel[c as usize]).collect();
+        let fresh = gather(
+            &edges,
+            &crossing_edges(&edges, &comp2),
+            &f2,
+            &comp2,
+            &scale2,
+        );
+        assert_eq!(merged.len(), fresh.len());
+        // Debug prints every field, f64s exactly (shortest round trip).
+        assert_eq!(format!("{merged:?}"), format!("{fresh:?}"));
     }
 }

@@ -46,7 +46,7 @@ use rayon::prelude::*;
 use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection};
 
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
-use crossing::{crossing_edges, gather, Pairs};
+use crossing::{after_merge, boruvka, crossing_edges, gather, Pairs};
 use edges::{Edges, PixelSystem, NO_EDGE};
 use graph::{add_gauge_ridge, cg, mg_cg, GraphSystem, UnionFind};
 
@@ -219,15 +219,14 @@ pub fn integrate_cc(
     info.cg_iterations.push(fill_iters);
 
     let mut s = vec![0.0; n_comp];
-    let mut crossing = crossing_edges(&edges, &comp, None);
-    let mut cross = gather(&edges, &crossing, &f, &comp, &scale2);
+    let mut cross = gather(&edges, &crossing_edges(&edges, &comp), &f, &comp, &scale2);
     let mut pairs = Pairs::new(&cross, n_comp);
     let mut since_merge = 0usize;
     let mut energy_prev = f64::INFINITY;
     let mut u = f.clone();
     let mut weights = Vec::new();
     let mut iteration = 0;
-    while !crossing.is_empty() && iteration < params.max_iter {
+    while !cross.is_empty() && iteration < params.max_iter {
         iteration += 1;
         since_merge += 1;
         let t0 = Instant::now();
@@ -326,15 +325,12 @@ pub fn integrate_cc(
         if since_merge >= params.merge_every
             || (since_merge >= 2 && relative_change < params.merge_tol)
         {
-            let (relabel, count) = boruvka(&edges, &comp, n_comp, &crossing, &u);
-            for i in 0..n {
-                f[i] = u[i];
-                comp[i] = relabel[comp[i] as usize];
-            }
+            let (relabel, count) = boruvka(&cross, &s, n_comp);
+            f.copy_from_slice(&u);
+            comp.iter_mut().for_each(|c| *c = relabel[*c as usize]);
+            cross = after_merge(&cross, &s, &relabel);
             n_comp = count;
             s = vec![0.0; n_comp];
-            crossing = crossing_edges(&edges, &comp, Some(&crossing));
-            cross = gather(&edges, &crossing, &f, &comp, &scale2);
             pairs = Pairs::new(&cross, n_comp);
             since_merge = 0;
             energy_prev = f64::INFINITY;
@@ -345,7 +341,7 @@ pub fn integrate_cc(
         timings.weights += t2.elapsed().as_secs_f64();
     }
     // Converged: every component merged into one per connected part.
-    info.converged = crossing.is_empty() && info.cg_capped == 0;
+    info.converged = cross.is_empty() && info.cg_capped == 0;
     let t_refine = Instant::now();
     let refine_iters = refine::refine(
         &edges,
@@ -399,38 +395,6 @@ pub fn integrate_cc(
         domain,
         info,
     })
-}
-
-/// Boruvka step: each component joins the one across its crossing edge with
-/// the smallest |residual| (suspect edges last). Returns the new label of
-/// each old component and the new count.
-fn boruvka(
-    edges: &Edges,
-    comp: &[u32],
-    n_comp: usize,
-    crossing: &[u32],
-    u: &[f64],
-) -> (Vec<u32>, usize) {
-    let mut best = vec![(f64::INFINITY, u32::MAX); n_comp];
-    for &e in crossing {
-        let ei = e as usize;
-        let r = residual(edges, u, ei).abs();
-        let r = if edges.suspect[ei] { r + 1e3 } else { r };
-        for c in [comp[edges.a[ei] as usize], comp[edges.b[ei] as usize]] {
-            let slot = &mut best[c as usize];
-            if r < slot.0 {
-                *slot = (r, e);
-            }
-        }
-    }
-    let mut cuf = UnionFind::new(n_comp);
-    for &(_, e) in &best {
-        if e != u32::MAX {
-            let e = e as usize;
-            cuf.union(comp[edges.a[e] as usize], comp[edges.b[e] as usize]);
-        }
-    }
-    cuf.labels()
 }
 
 fn check(p: &CcParams) -> Result<(), BiniError> {
