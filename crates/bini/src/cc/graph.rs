@@ -191,7 +191,20 @@ pub(crate) fn mg_cg(
     tol: f64,
     max_iter: usize,
 ) -> (usize, bool) {
-    let mg = Multigrid::new(a);
+    mg_cg_strength(a, b, x, tol, max_iter, 0.0)
+}
+
+/// [`mg_cg`] whose aggregation joins two unknowns only over a strong
+/// coupling, `w_ij >= theta sqrt(d_i d_j)` (`theta = 0`: every coupling).
+pub(crate) fn mg_cg_strength(
+    a: &GraphSystem<'_>,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+    theta: f64,
+) -> (usize, bool) {
+    let mg = Multigrid::new(a, theta);
     pcg(&mg.levels[0], b, x, tol, max_iter, |r, z| mg.apply(r, z))
 }
 
@@ -431,7 +444,7 @@ struct LevelWork {
 const COARSEST: usize = 32;
 
 impl Multigrid {
-    pub fn new(a: &GraphSystem<'_>) -> Self {
+    pub fn new(a: &GraphSystem<'_>, theta: f64) -> Self {
         let mut levels = vec![Csr::from_pairs(a.diag.to_vec(), a.pairs, a.weights)];
         let mut aggregates = Vec::new();
         loop {
@@ -440,18 +453,29 @@ impl Multigrid {
             if n <= COARSEST {
                 break;
             }
-            // Two rounds of pairwise matching: aggregates of about four.
-            let (agg1, nc1) = match_pairs(fine);
-            let mid = galerkin(fine, &agg1, nc1);
-            let (agg2, nc) = match_pairs(&mid);
-            let agg: Vec<u32> = agg1
-                .iter()
-                .map(|&c| if c == u32::MAX { c } else { agg2[c as usize] })
-                .collect();
-            if nc == 0 || nc * 10 > n * 9 {
-                break;
-            }
-            let coarse = galerkin(&mid, &agg2, nc);
+            let (agg, coarse) = if theta > 0.0 {
+                // Standard aggregation over the strong couplings.
+                let (agg, nc) = aggregate_strong(fine, theta);
+                if nc == 0 || nc * 10 > n * 9 {
+                    break;
+                }
+                let coarse = galerkin(fine, &agg, nc);
+                (agg, coarse)
+            } else {
+                // Two rounds of pairwise matching: aggregates of about four.
+                let (agg1, nc1) = match_pairs(fine);
+                let mid = galerkin(fine, &agg1, nc1);
+                let (agg2, nc) = match_pairs(&mid);
+                let agg: Vec<u32> = agg1
+                    .iter()
+                    .map(|&c| if c == u32::MAX { c } else { agg2[c as usize] })
+                    .collect();
+                if nc == 0 || nc * 10 > n * 9 {
+                    break;
+                }
+                let coarse = galerkin(&mid, &agg2, nc);
+                (agg, coarse)
+            };
             aggregates.push(agg);
             levels.push(coarse);
         }
@@ -570,6 +594,64 @@ fn match_pairs(a: &Csr) -> (Vec<u32>, usize) {
     (agg, nc as usize)
 }
 
+/// Standard aggregation (Vanek, Mandel and Brezina 1996) over the strong
+/// couplings `w_ij >= theta sqrt(d_i d_j)`: an unknown whose strong
+/// neighbours are all free roots an aggregate of itself and them; the
+/// unknowns left join the aggregate of their strongest strong neighbour;
+/// unknowns without strong couplings are left to the smoother (no coarse
+/// counterpart). Returns (aggregate per unknown, count).
+fn aggregate_strong(a: &Csr, theta: f64) -> (Vec<u32>, usize) {
+    let n = a.n();
+    let strong = |i: usize, k: usize| {
+        a.val[k] > 0.0 && a.val[k] >= theta * (a.diag[i] * a.diag[a.col[k] as usize]).sqrt()
+    };
+    let mut agg = vec![u32::MAX; n];
+    let mut count = 0u32;
+    for i in 0..n {
+        if agg[i] != u32::MAX {
+            continue;
+        }
+        let mut any = false;
+        let mut free = true;
+        for k in a.row(i) {
+            if strong(i, k) {
+                any = true;
+                if agg[a.col[k] as usize] != u32::MAX {
+                    free = false;
+                    break;
+                }
+            }
+        }
+        if !any || !free {
+            continue;
+        }
+        agg[i] = count;
+        for k in a.row(i) {
+            if strong(i, k) {
+                agg[a.col[k] as usize] = count;
+            }
+        }
+        count += 1;
+    }
+    // Join the strongest aggregated strong neighbour (aggregates from the
+    // first pass only, so the result does not depend on this pass's order).
+    let first = agg.clone();
+    for i in 0..n {
+        if first[i] != u32::MAX {
+            continue;
+        }
+        let mut best = (0.0, u32::MAX);
+        for k in a.row(i) {
+            let c = first[a.col[k] as usize];
+            if c != u32::MAX && strong(i, k) && a.val[k] > best.0 {
+                best = (a.val[k], c);
+            }
+        }
+        agg[i] = best.1;
+    }
+    (agg, count as usize)
+}
+
 /// `P' A P` for piecewise-constant `P`, row by coarse row: the fine rows of
 /// each aggregate are summed into a dense scatter row (linear in the
 /// entries; columns kept ascending, as [`Csr::from_pairs`] gives them, so
@@ -607,6 +689,10 @@ fn galerkin(a: &Csr, agg: &[u32], nc: usize) -> Csr {
             for k in a.row(i) {
                 let cj = agg[a.col[k] as usize];
                 let w = a.val[k];
+                if cj == u32::MAX {
+                    // Left to the smoother (no coarse counterpart).
+                    continue;
+                }
                 if cj as usize == ci {
                     d -= w;
                 } else if slot[cj as usize] == u32::MAX {
@@ -808,5 +894,106 @@ mod tests {
             .sqrt();
         let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!(res <= 1e-9 * bn, "residual {res:.2e} of {bn:.2e}");
+    }
+
+    #[test]
+    fn strong_aggregation_never_joins_across_a_weak_coupling() {
+        // Path 0 - 1 = 2 - 3 - 4 with a coupling 1e-9 between 1 and 2, and 5
+        // tied to 4 by 1e-9 only: {0, 1} and {2, 3, 4} aggregate, 5 is left
+        // to the smoother.
+        let pairs = [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)];
+        let weights = [1.0, 1e-9, 1.0, 1.0, 1e-9];
+        let mut diag = vec![1e-12; 6];
+        for (&(i, j), &wt) in pairs.iter().zip(&weights) {
+            diag[i as usize] += wt;
+            diag[j as usize] += wt;
+        }
+        let a = Csr::from_pairs(diag, &pairs, &weights);
+        let (agg, nc) = aggregate_strong(&a, 0.05);
+        assert_eq!(nc, 2, "{agg:?}");
+        assert_eq!(agg[0], agg[1]);
+        assert_eq!(agg[2], agg[3]);
+        assert_eq!(agg[3], agg[4]);
+        assert_ne!(agg[1], agg[2]);
+        assert_eq!(agg[5], u32::MAX);
+    }
+
+    #[test]
+    fn strong_multigrid_cg_handles_weights_over_many_orders_of_magnitude() {
+        // A 70 x 60 8-connected grid whose weights are log-uniform over
+        // 1e-10..10 (as the outlier factor and suspect edges make them), a
+        // few exactly 0, plus the gauge ridge: a consistent right-hand side.
+        let (w, h) = (70u32, 60u32);
+        let mut pairs = Vec::new();
+        let mut state = 11u64;
+        let mut rand = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let id = |c: u32, r: u32| r * w + c;
+        for r in 0..h {
+            for c in 0..w {
+                for (dc, dr) in [(1i32, 0i32), (1, 1), (0, 1), (-1, 1)] {
+                    let (c2, r2) = (c as i32 + dc, r as i32 + dr);
+                    if c2 >= 0 && c2 < w as i32 && r2 < h as i32 {
+                        pairs.push((id(c, r), id(c2 as u32, r2 as u32)));
+                    }
+                }
+            }
+        }
+        let n = (w * h) as usize;
+        let weights: Vec<f64> = pairs
+            .iter()
+            .map(|_| {
+                let u = rand();
+                if u < 0.01 {
+                    0.0
+                } else {
+                    10f64.powf(1.0 - 11.0 * rand())
+                }
+            })
+            .collect();
+        let mut diag = vec![0.0; n];
+        for (&(i, j), &wt) in pairs.iter().zip(&weights) {
+            diag[i as usize] += wt;
+            diag[j as usize] += wt;
+        }
+        add_gauge_ridge(&mut diag);
+        // b = A x_true: consistent whatever the weak parts.
+        let sys = GraphSystem {
+            pairs: &pairs,
+            weights: &weights,
+            diag: &diag,
+        };
+        let truth: Vec<f64> = (0..n).map(|_| rand() - 0.5).collect();
+        let mut b = vec![0.0; n];
+        sys.apply(&truth, &mut b);
+        let solve = |theta: f64| {
+            let mut x = vec![0.0; n];
+            let (it, ok) = mg_cg_strength(&sys, &b, &mut x, 1e-8, 5000, theta);
+            (it, ok, x)
+        };
+        let (strong_it, ok, x) = solve(0.05);
+        assert!(ok, "not converged after {strong_it}");
+        let (pairwise_it, _, _) = solve(0.0);
+        let mut jx = vec![0.0; n];
+        let (jacobi_it, _) = cg(&sys, &b, &mut jx, 1e-8, 20_000);
+        println!("strong {strong_it}, pairwise {pairwise_it}, Jacobi {jacobi_it} iterations");
+        assert!(
+            strong_it * 2 < pairwise_it && strong_it * 5 < jacobi_it,
+            "strong {strong_it}, pairwise {pairwise_it}, Jacobi {jacobi_it}"
+        );
+        let mut ax = vec![0.0; n];
+        sys.apply(&x, &mut ax);
+        let res = ax
+            .iter()
+            .zip(&b)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let bn = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(res <= 1e-8 * bn * 1.0001, "residual {res:.2e} of {bn:.2e}");
     }
 }

@@ -16,9 +16,11 @@
 //!    components by IRLS: uniform weights in the first iteration and the first
 //!    after each merge, then BiNI-style bilateral weights times a soft outlier
 //!    factor `sigmoid(3.89 (-log10 |r| - 4))` (0.02 at |r| = 1e-3, 0.98 at
-//!    1e-5). Suspect edges enter with a fixed small weight. The solves are
-//!    Jacobi CG on two threads, except the cold uniform-weight one after a
-//!    merge of many components, which uses the multigrid.
+//!    1e-5). Suspect edges enter with a fixed small weight. Small systems
+//!    are solved by Jacobi CG on two threads; from 1,024 components the
+//!    reweighted ones use CG with multigrid over standard aggregation of the
+//!    strong couplings, and the cold uniform-weight one after a merge of
+//!    10,000 or more components the pairwise multigrid.
 //! 5. **Merging.** Every [`CcParams::merge_every`] iterations, or once the
 //!    relative energy change is below [`CcParams::merge_tol`], each component
 //!    picks its crossing edge with the smallest |residual| and components
@@ -48,7 +50,7 @@ use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projectio
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
 use crossing::{after_merge, boruvka, crossing_edges, gather, Pairs};
 use edges::{Edges, PixelSystem, NO_EDGE};
-use graph::{add_gauge_ridge, cg, mg_cg, GraphSystem, UnionFind};
+use graph::{add_gauge_ridge, cg, mg_cg, mg_cg_strength, GraphSystem, UnionFind};
 
 /// Parameters of continuous-components integration; `Default` gives the
 /// paper's DiLiGenT settings.
@@ -94,9 +96,23 @@ const PAR_MIN: usize = 4096;
 /// after a merge uses multigrid-preconditioned CG instead of Jacobi
 /// (measured: plant with stand-in focal lengths 900, 1188 and 1600 took
 /// 6.8 / 6.5 / 6.3 s against 7.3 / 7.9 / 7.7 s; DiLiGenT, whose largest count
-/// is buddha's 13,884, unchanged in time). Multigrid for the reweighted
-/// solves was no faster than Jacobi.
+/// is buddha's 13,884, unchanged in time).
 const MG_COLD_COMPONENTS: usize = 10_000;
+
+/// From this many components the reweighted (warm) scale solves use CG
+/// preconditioned by multigrid over standard aggregation of the strong
+/// couplings ([`WARM_STRENGTH`]). Their weights span many orders of
+/// magnitude (the outlier factor, suspect edges), which Jacobi handles
+/// badly and aggregation across weak couplings too. Measured (Python
+/// prototype with pyamg, then this code): plant's 37k-component solves take
+/// 16-34 iterations against Jacobi's 900-1,600, and buddha's 14k-component
+/// ones 6-10 against 190-250.
+const MG_WARM_COMPONENTS: usize = 1024;
+
+/// Strength threshold of the warm solves' aggregation: `w_ij >= theta
+/// sqrt(d_i d_j)`. 0.05 was fastest on DiLiGenT and plant among 0.01, 0.05,
+/// 0.08 and 0.15.
+const WARM_STRENGTH: f64 = 0.05;
 
 /// Weight of a suspect edge (ratio out of range) relative to a normal one.
 const SUSPECT_WEIGHT: f64 = 1e-3;
@@ -268,10 +284,20 @@ pub fn integrate_cc(
             diag: &diag,
         };
         // The first solve after a merge starts cold with uniform weights:
-        // multigrid's ground (plant, 155k components: 11 iterations against
-        // Jacobi's 604). Reweighted solves start warm and stay on Jacobi.
+        // pairwise multigrid's ground (plant, 155k components: 11 iterations
+        // against Jacobi's 604). Reweighted solves start warm; from
+        // MG_WARM_COMPONENTS their multigrid aggregates strong couplings only.
         let (cg_iters, cg_ok) = if since_merge == 1 && n_comp >= MG_COLD_COMPONENTS {
             mg_cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
+        } else if since_merge > 1 && n_comp >= MG_WARM_COMPONENTS {
+            mg_cg_strength(
+                &sys,
+                &rhs,
+                &mut s,
+                params.cg_tol,
+                CG_MAX_ITER,
+                WARM_STRENGTH,
+            )
         } else {
             cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
         };
