@@ -815,33 +815,38 @@ mod tests {
             weights: &weights,
             diag: &diag,
         };
-        let mut ax = vec![0.0; n];
-        sys.apply(&x1, &mut ax);
+        let rel = relative_residual(&sys, &x1, &b);
+        assert!(rel <= 1e-9 * 1.0001, "relative residual {rel:.2e}");
+    }
+
+    /// `|A x - b| / |b|`.
+    fn relative_residual(sys: &GraphSystem<'_>, x: &[f64], b: &[f64]) -> f64 {
+        let mut ax = vec![0.0; x.len()];
+        sys.apply(x, &mut ax);
         let res = ax
             .iter()
-            .zip(&b)
+            .zip(b)
             .map(|(a, b)| (a - b).powi(2))
             .sum::<f64>()
             .sqrt();
-        let bn = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        assert!(res <= 1e-9 * bn, "residual {res:.2e} of {bn:.2e}");
+        res / b.iter().map(|v| v * v).sum::<f64>().sqrt()
     }
 
-    #[test]
-    fn multigrid_cg_solves_a_grid_laplacian_with_loose_parts() {
-        // A 60 x 50 8-connected grid with random weights, a second small
-        // grid, an isolated unknown, and a right-hand side that sums to zero
-        // per part (a consistent singular system, as the fill gives).
-        let (w, h) = (60u32, 50u32);
-        let mut pairs = Vec::new();
-        let mut state = 7u64;
-        let mut rand = || {
+    /// A deterministic uniform generator on [0, 1).
+    fn lcg(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
             state = state
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    /// The pairs of an 8-connected `w x h` grid, row-major ids.
+    fn grid8(w: u32, h: u32) -> Vec<(u32, u32)> {
         let id = |c: u32, r: u32| r * w + c;
+        let mut pairs = Vec::new();
         for r in 0..h {
             for c in 0..w {
                 for (dc, dr) in [(1i32, 0i32), (1, 1), (0, 1), (-1, 1)] {
@@ -852,6 +857,17 @@ mod tests {
                 }
             }
         }
+        pairs
+    }
+
+    #[test]
+    fn multigrid_cg_solves_a_grid_laplacian_with_loose_parts() {
+        // A 60 x 50 8-connected grid with random weights, a second small
+        // grid, an isolated unknown, and a right-hand side that sums to zero
+        // per part (a consistent singular system, as the fill gives).
+        let (w, h) = (60u32, 50u32);
+        let mut rand = lcg(7);
+        let mut pairs = grid8(w, h);
         let n_big = (w * h) as usize;
         for i in 0..9u32 {
             pairs.push((n_big as u32 + i, n_big as u32 + i + 1));
@@ -884,16 +900,8 @@ mod tests {
             iters * 5 < jacobi_iters,
             "multigrid {iters} vs Jacobi {jacobi_iters}"
         );
-        let mut ax = vec![0.0; n];
-        sys.apply(&x, &mut ax);
-        let res: f64 = ax
-            .iter()
-            .zip(&b)
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        assert!(res <= 1e-9 * bn, "residual {res:.2e} of {bn:.2e}");
+        let rel = relative_residual(&sys, &x, &b);
+        assert!(rel <= 1e-9 * 1.0001, "relative residual {rel:.2e}");
     }
 
     #[test]
@@ -924,25 +932,8 @@ mod tests {
         // 1e-10..10 (as the outlier factor and suspect edges make them), a
         // few exactly 0, plus the gauge ridge: a consistent right-hand side.
         let (w, h) = (70u32, 60u32);
-        let mut pairs = Vec::new();
-        let mut state = 11u64;
-        let mut rand = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let id = |c: u32, r: u32| r * w + c;
-        for r in 0..h {
-            for c in 0..w {
-                for (dc, dr) in [(1i32, 0i32), (1, 1), (0, 1), (-1, 1)] {
-                    let (c2, r2) = (c as i32 + dc, r as i32 + dr);
-                    if c2 >= 0 && c2 < w as i32 && r2 < h as i32 {
-                        pairs.push((id(c, r), id(c2 as u32, r2 as u32)));
-                    }
-                }
-            }
-        }
+        let mut rand = lcg(11);
+        let pairs = grid8(w, h);
         let n = (w * h) as usize;
         let weights: Vec<f64> = pairs
             .iter()
@@ -985,15 +976,7 @@ mod tests {
             strong_it * 2 < pairwise_it && strong_it * 5 < jacobi_it,
             "strong {strong_it}, pairwise {pairwise_it}, Jacobi {jacobi_it}"
         );
-        let mut ax = vec![0.0; n];
-        sys.apply(&x, &mut ax);
-        let res = ax
-            .iter()
-            .zip(&b)
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let bn = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        assert!(res <= 1e-8 * bn * 1.0001, "residual {res:.2e} of {bn:.2e}");
+        let rel = relative_residual(&sys, &x, &b);
+        assert!(rel <= 1e-8 * 1.0001, "relative residual {rel:.2e}");
     }
 }
