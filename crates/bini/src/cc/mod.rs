@@ -239,7 +239,6 @@ pub fn integrate_cc(
     let mut pairs = Pairs::new(&cross, n_comp);
     let mut since_merge = 0usize;
     let mut energy_prev = f64::INFINITY;
-    let mut u = f.clone();
     let mut weights = Vec::new();
     let mut iteration = 0;
     while !cross.is_empty() && iteration < params.max_iter {
@@ -302,10 +301,6 @@ pub fn integrate_cc(
             cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
         };
         let t2 = Instant::now();
-        u.par_iter_mut()
-            .with_min_len(PAR_MIN)
-            .zip(f.par_iter().zip(comp.par_iter()))
-            .for_each(|(ui, (fi, &c))| *ui = fi + s[c as usize]);
         // Fixed chunks, summed in order: the same energy on any thread count.
         let partial: Vec<f64> = cross
             .par_chunks(PAR_MIN)
@@ -324,9 +319,12 @@ pub fn integrate_cc(
         if let Some((pv, lambda)) = &prior {
             energy += pv
                 .iter()
-                .zip(&u)
+                .zip(f.iter().zip(&comp))
                 .filter(|(p, _)| p.is_finite())
-                .map(|(p, x)| lambda * (x - p) * (x - p))
+                .map(|(p, (fi, &c))| {
+                    let x = fi + s[c as usize];
+                    lambda * (x - p) * (x - p)
+                })
                 .sum::<f64>();
         }
         let relative_change = if energy_prev.is_finite() && energy_prev > 0.0 {
@@ -352,7 +350,8 @@ pub fn integrate_cc(
             || (since_merge >= 2 && relative_change < params.merge_tol)
         {
             let (relabel, count) = boruvka(&cross, &s, n_comp);
-            f.copy_from_slice(&u);
+            // The pixels' log depth u = f + s[comp] becomes the new fill.
+            add_scales(&mut f, &comp, &s);
             comp.iter_mut().for_each(|c| *c = relabel[*c as usize]);
             cross = after_merge(&cross, &s, &relabel);
             n_comp = count;
@@ -365,6 +364,12 @@ pub fn integrate_cc(
         timings.assemble += (t1 - t0).as_secs_f64();
         timings.solve += (t2 - t1).as_secs_f64();
         timings.weights += t2.elapsed().as_secs_f64();
+    }
+    // The pixels' log depth: the fill as it stands right after a merge (or
+    // without one), else the fill plus the last scales.
+    let mut u = f;
+    if since_merge > 0 {
+        add_scales(&mut u, &comp, &s);
     }
     // Converged: every component merged into one per connected part.
     info.converged = cross.is_empty() && info.cg_capped == 0;
@@ -421,6 +426,15 @@ pub fn integrate_cc(
         domain,
         info,
     })
+}
+
+/// `v_i += s[comp_i]` for every pixel (the scale IRLS only needs the
+/// pixels' log depth `f + s[comp]` at a merge and at the end).
+fn add_scales(v: &mut [f64], comp: &[u32], s: &[f64]) {
+    v.par_iter_mut()
+        .with_min_len(PAR_MIN)
+        .zip(comp.par_iter())
+        .for_each(|(vi, &c)| *vi += s[c as usize]);
 }
 
 fn check(p: &CcParams) -> Result<(), BiniError> {
