@@ -39,6 +39,7 @@
 mod crossing;
 pub(crate) mod edges;
 mod graph;
+mod multigrid;
 mod refine;
 
 use std::time::Instant;
@@ -50,7 +51,8 @@ use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projectio
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
 use crossing::{after_merge, boruvka, crossing_edges, gather, Pairs};
 use edges::{Edges, PixelSystem, NO_EDGE};
-use graph::{add_gauge_ridge, cg, mg_cg, mg_cg_strength, GraphSystem, UnionFind};
+use graph::{add_gauge_ridge, cg, GraphSystem, UnionFind};
+use multigrid::{mg_cg, mg_cg_strength};
 
 /// Parameters of continuous-components integration; `Default` gives the
 /// paper's DiLiGenT settings.
@@ -148,8 +150,41 @@ fn sigmoid(x: f64, k: f64) -> f64 {
 }
 
 /// Integrates `normals` (camera frame, facing the camera) over `mask` with
-/// continuous components; `progress` is called after every IRLS step.
+/// continuous components; `progress` is called after every IRLS step, on
+/// the calling thread.
 pub fn integrate_cc(
+    normals: &NormalMap,
+    mask: &Mask,
+    projection: &Projection,
+    params: &CcParams,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<BiniOutput, BiniError> {
+    // The work runs on a thread of rayon's pool: its many short parallel
+    // steps (two-half smoothing sweeps, chunked sums) then fork cheaply
+    // instead of each waking the pool from outside, which cost more than
+    // the sweeps gained (pot1's refinement: 24 ms on the calling thread,
+    // 17 ms on the pool). The steps' reports come back over a channel.
+    let (tx, rx) = std::sync::mpsc::channel::<Progress>();
+    std::thread::scope(|threads| {
+        let worker = threads.spawn(move || {
+            rayon::scope(|_| {
+                integrate_on_pool(normals, mask, projection, params, &mut |p: &Progress| {
+                    // The receiver lives until this thread ends.
+                    let _ = tx.send(*p);
+                })
+            })
+        });
+        for p in rx {
+            progress(&p);
+        }
+        worker
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })
+}
+
+/// [`integrate_cc`]'s work, on the pool.
+fn integrate_on_pool(
     normals: &NormalMap,
     mask: &Mask,
     projection: &Projection,

@@ -28,7 +28,8 @@
 use rayon::prelude::*;
 
 use super::edges::Edges;
-use super::graph::{add_gauge_ridge, mg_cg, GraphSystem};
+use super::graph::{add_gauge_ridge, GraphSystem};
+use super::multigrid::mg_cg;
 use super::{outlier_factor, residual, SUSPECT_WEIGHT};
 
 /// Refines log depths `u` in place; returns the CG iterations taken.
