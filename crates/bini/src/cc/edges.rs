@@ -40,8 +40,6 @@ pub(crate) struct Edges {
     pub continuous: Vec<bool>,
     /// Ratio outside `[1 / max_ratio, max_ratio]`: kept only as a weak link.
     pub suspect: Vec<bool>,
-    /// Cosine between the two normals.
-    pub cos: Vec<f64>,
     /// Direction of each edge from `a`: an index into [`FORWARD`].
     pub dir: Vec<u8>,
     /// Edge per unknown and direction: `dirs[8 p + d]` for `d < 4` is the edge
@@ -74,61 +72,79 @@ impl Edges {
         max_ratio: f64,
     ) -> (Self, EdgeCounts) {
         let n = pixels.len();
-        let cap = 4 * n;
-        let mut e = Edges {
-            a: Vec::with_capacity(cap),
-            b: Vec::with_capacity(cap),
-            log_ratio: Vec::with_capacity(cap),
-            continuous: Vec::with_capacity(cap),
-            suspect: Vec::with_capacity(cap),
-            cos: Vec::with_capacity(cap),
-            dir: Vec::with_capacity(cap),
-            dirs: vec![NO_EDGE; 8 * n],
-        };
-        let mut counts = EdgeCounts::default();
         let log_max = max_ratio.ln();
         let ray = |g: usize| {
             let (col, row) = ((g % width) as f64, (g / width) as f64);
             [(col - k.cx) / k.fx, (row - k.cy) / k.fy, 1.0]
         };
-        for (ia, &ga) in pixels.iter().enumerate() {
-            let ga = ga as usize;
-            let (col, row) = ((ga % width) as isize, (ga / width) as isize);
-            let (na, ra) = (normals[ia], ray(ga));
-            for (d, &(dc, dr)) in FORWARD.iter().enumerate() {
-                let (c2, r2) = (col + dc, row + dr);
-                if c2 < 0 || c2 >= width as isize || r2 >= height as isize {
-                    continue;
+        // The edges from the unknowns `range`, in the order of one pass.
+        let build = |range: std::ops::Range<usize>| {
+            let cap = 4 * range.len();
+            let mut e = Edges {
+                a: Vec::with_capacity(cap),
+                b: Vec::with_capacity(cap),
+                log_ratio: Vec::with_capacity(cap),
+                continuous: Vec::with_capacity(cap),
+                suspect: Vec::with_capacity(cap),
+                dir: Vec::with_capacity(cap),
+                dirs: Vec::new(),
+            };
+            let mut counts = EdgeCounts::default();
+            for ia in range {
+                let ga = pixels[ia] as usize;
+                let (col, row) = ((ga % width) as isize, (ga / width) as isize);
+                let (na, ra) = (normals[ia], ray(ga));
+                for (d, &(dc, dr)) in FORWARD.iter().enumerate() {
+                    let (c2, r2) = (col + dc, row + dr);
+                    if c2 < 0 || c2 >= width as isize || r2 >= height as isize {
+                        continue;
+                    }
+                    let gb = r2 as usize * width + c2 as usize;
+                    let ib = index[gb];
+                    if ib == u32::MAX {
+                        continue;
+                    }
+                    let nb = normals[ib as usize];
+                    let rb = ray(gb);
+                    let rm = [(ra[0] + rb[0]) * 0.5, (ra[1] + rb[1]) * 0.5, 1.0];
+                    let ratio = (dot3(na, rm) * dot3(nb, rb)) / (dot3(na, ra) * dot3(nb, rm));
+                    if !(ratio.is_finite() && ratio > 0.0) {
+                        counts.invalid += 1;
+                        continue;
+                    }
+                    let lw = ratio.ln();
+                    let suspect = lw.abs() > log_max;
+                    counts.suspect += suspect as usize;
+                    e.a.push(ia as u32);
+                    e.b.push(ib);
+                    e.log_ratio.push(lw);
+                    e.continuous
+                        .push(!suspect && dot3(na, nb) >= cos_continuity);
+                    e.suspect.push(suspect);
+                    e.dir.push(d as u8);
                 }
-                let gb = r2 as usize * width + c2 as usize;
-                let ib = index[gb];
-                if ib == u32::MAX {
-                    continue;
-                }
-                let nb = normals[ib as usize];
-                let rb = ray(gb);
-                let rm = [(ra[0] + rb[0]) * 0.5, (ra[1] + rb[1]) * 0.5, 1.0];
-                let ratio = (dot3(na, rm) * dot3(nb, rb)) / (dot3(na, ra) * dot3(nb, rm));
-                if !(ratio.is_finite() && ratio > 0.0) {
-                    counts.invalid += 1;
-                    continue;
-                }
-                let lw = ratio.ln();
-                let suspect = lw.abs() > log_max;
-                counts.suspect += suspect as usize;
-                let id = e.a.len() as u32;
-                e.a.push(ia as u32);
-                e.b.push(ib);
-                e.log_ratio.push(lw);
-                e.continuous
-                    .push(!suspect && dot3(na, nb) >= cos_continuity);
-                e.suspect.push(suspect);
-                e.cos.push(dot3(na, nb));
-                e.dir.push(d as u8);
-                e.dirs[8 * ia + d] = id;
-                e.dirs[8 * ib as usize + 4 + d] = id;
             }
+            (e, counts)
+        };
+        // Two halves of the unknowns side by side, joined in order: the same
+        // edge list as one pass.
+        let ((mut e, c0), (rest, c1)) = rayon::join(|| build(0..n / 2), || build(n / 2..n));
+        e.a.extend(rest.a);
+        e.b.extend(rest.b);
+        e.log_ratio.extend(rest.log_ratio);
+        e.continuous.extend(rest.continuous);
+        e.suspect.extend(rest.suspect);
+        e.dir.extend(rest.dir);
+        e.dirs = vec![NO_EDGE; 8 * n];
+        for id in 0..e.a.len() {
+            let d = e.dir[id] as usize;
+            e.dirs[8 * e.a[id] as usize + d] = id as u32;
+            e.dirs[8 * e.b[id] as usize + 4 + d] = id as u32;
         }
+        let counts = EdgeCounts {
+            invalid: c0.invalid + c1.invalid,
+            suspect: c0.suspect + c1.suspect,
+        };
         (e, counts)
     }
 

@@ -661,8 +661,8 @@ fn galerkin_rows(
 
 #[cfg(test)]
 mod tests {
-    use super::super::graph::{add_gauge_ridge, cg};
     use super::super::graph::test_support::*;
+    use super::super::graph::{add_gauge_ridge, cg};
     use super::*;
 
     #[test]
