@@ -32,6 +32,7 @@ enum Command {
 }
 
 fn main() {
+    keep_freed_memory();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Integrate(a) => a.run(),
@@ -44,3 +45,24 @@ fn main() {
         std::process::exit(1);
     }
 }
+
+/// glibc's allocator hands every freed block above its mmap threshold (128 KiB
+/// at first) straight back to the kernel, so each solver buffer allocated
+/// again (multigrid levels, CG vectors, per-iteration systems) is
+/// page-faulted in again. This process is short-lived: keep freed memory for
+/// reuse instead. Measured on DiLiGenT's eight with `--method cc`, same run:
+/// 4-5 % less time integrating (`GLIBC_TUNABLES` with the same values).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn keep_freed_memory() {
+    // SAFETY: mallopt only sets allocator parameters; it is called first
+    // thing in main, before any other thread exists.
+    unsafe {
+        // 32 MiB: the largest mmap threshold glibc accepts on 64-bit.
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+        libc::mallopt(libc::M_TOP_PAD, 64 << 20);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn keep_freed_memory() {}
