@@ -215,7 +215,8 @@ fn integrate_on_pool(
     }
     let n = pixels.len();
     let unit: Vec<[f64; 3]> = pixels
-        .iter()
+        .par_iter()
+        .with_min_len(PAR_MIN)
         .map(|&g| normalize3(normals.as_slice()[g as usize]))
         .collect();
     let (edges, counts) = Edges::new(
@@ -232,7 +233,8 @@ fn integrate_on_pool(
     // differences times about f * (facing cosine).
     let focal = 0.5 * (k.fx + k.fy);
     let scale2: Vec<f64> = pixels
-        .iter()
+        .par_iter()
+        .with_min_len(PAR_MIN)
         .zip(&unit)
         .map(|(&g, &nv)| {
             let s = focal * facing(k, w, g as usize, nv).max(0.0);
@@ -443,14 +445,25 @@ fn integrate_on_pool(
             residual(&edges, &u, e as usize)
         }
     };
-    for i in 0..n {
-        let g = pixels[i] as usize;
-        depth.as_mut_slice()[g] = gauged[i].exp();
-        // BiNI's convention: weight of the "up" / "right" equation, from the
-        // final residuals of the four 4-neighbour edges.
-        let (right, down, left, up) = (diff(0, i), diff(2, i), diff(4, i), diff(6, i));
-        wv.as_mut_slice()[g] = sigmoid(scale2[i] * (down * down - up * up), params.k);
-        wh.as_mut_slice()[g] = sigmoid(scale2[i] * (left * left - right * right), params.k);
+    // Per unknown: depth and BiNI's weights of its "up" / "right" equations,
+    // from the final residuals of the four 4-neighbour edges.
+    let values: Vec<[f64; 3]> = (0..n)
+        .into_par_iter()
+        .with_min_len(PAR_MIN)
+        .map(|i| {
+            let (right, down, left, up) = (diff(0, i), diff(2, i), diff(4, i), diff(6, i));
+            [
+                gauged[i].exp(),
+                sigmoid(scale2[i] * (down * down - up * up), params.k),
+                sigmoid(scale2[i] * (left * left - right * right), params.k),
+            ]
+        })
+        .collect();
+    for (&g, v) in pixels.iter().zip(&values) {
+        let g = g as usize;
+        depth.as_mut_slice()[g] = v[0];
+        wv.as_mut_slice()[g] = v[1];
+        wh.as_mut_slice()[g] = v[2];
     }
     timings.total = t_start.elapsed().as_secs_f64();
     info.seconds = timings;
