@@ -174,6 +174,34 @@ impl Edges {
         }
         sys
     }
+
+    /// [`Edges::pixel_system`] over a subset of the unknowns, renumbered:
+    /// unknown `i` of the subset is `local[i]` (`0..n_local`). `weight(e)`
+    /// must give `None` for every edge with an end outside the subset.
+    pub fn pixel_system_within(
+        &self,
+        local: &[u32],
+        n_local: usize,
+        weight: impl Fn(usize) -> Option<f64>,
+    ) -> PixelSystem {
+        let mut sys = PixelSystem {
+            ends: Vec::new(),
+            weights: Vec::new(),
+            diag: vec![0.0; n_local],
+            rhs: vec![0.0; n_local],
+        };
+        for e in 0..self.len() {
+            let Some(w) = weight(e) else { continue };
+            let (a, b) = (local[self.a[e] as usize], local[self.b[e] as usize]);
+            sys.ends.push((a, b));
+            sys.weights.push(w);
+            sys.diag[a as usize] += w;
+            sys.diag[b as usize] += w;
+            sys.rhs[a as usize] += w * self.log_ratio[e];
+            sys.rhs[b as usize] -= w * self.log_ratio[e];
+        }
+        sys
+    }
 }
 
 /// A weighted least-squares system over pixels, from [`Edges::pixel_system`]:
@@ -185,66 +213,52 @@ pub(crate) struct PixelSystem {
     pub rhs: Vec<f64>,
 }
 
-impl PixelSystem {
-    /// The two subsystems of the unknowns with `group(i)` 0 and 1, for a
-    /// system with no pair across the groups (panics otherwise): each with
-    /// its unknowns (ascending) and its system over them.
-    pub fn split(&self, group: impl Fn(usize) -> usize) -> [(Vec<u32>, PixelSystem); 2] {
-        let n = self.diag.len();
-        let mut local = vec![0u32; n];
-        let mut parts: [(Vec<u32>, PixelSystem); 2] = std::array::from_fn(|_| {
-            (
-                Vec::new(),
-                PixelSystem {
-                    ends: Vec::new(),
-                    weights: Vec::new(),
-                    diag: Vec::new(),
-                    rhs: Vec::new(),
-                },
-            )
-        });
-        for i in 0..n {
-            let (members, sys) = &mut parts[group(i)];
-            local[i] = members.len() as u32;
-            members.push(i as u32);
-            sys.diag.push(self.diag[i]);
-            sys.rhs.push(self.rhs[i]);
-        }
-        for (&(a, b), &w) in self.ends.iter().zip(&self.weights) {
-            let g = group(a as usize);
-            assert_eq!(g, group(b as usize), "pair across the groups");
-            let sys = &mut parts[g].1;
-            sys.ends.push((local[a as usize], local[b as usize]));
-            sys.weights.push(w);
-        }
-        parts
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use relief_geom::normalize3;
 
     #[test]
-    fn split_keeps_each_group_and_renumbers_it() {
-        // Unknowns 0..5: pairs (0, 2), (2, 4) in group 0 and (1, 3) in group 1.
-        let sys = PixelSystem {
-            ends: vec![(0, 2), (1, 3), (2, 4)],
-            weights: vec![1.0, 2.0, 3.0],
-            diag: vec![1.0, 2.0, 4.0, 2.0, 3.0],
-            rhs: vec![0.1, 0.2, 0.3, 0.4, 0.5],
+    fn a_system_within_a_subset_is_the_whole_one_restricted_and_renumbered() {
+        // A 7 x 6 grid of a curved normal field; the subset: rows 0-2, the
+        // edges with both ends there.
+        let k = Intrinsics {
+            fx: 40.0,
+            fy: 40.0,
+            cx: 3.0,
+            cy: 2.5,
         };
-        let [(m0, s0), (m1, s1)] = sys.split(|i| i % 2);
-        assert_eq!(m0, vec![0, 2, 4]);
-        assert_eq!(m1, vec![1, 3]);
-        assert_eq!(s0.ends, vec![(0, 1), (1, 2)]);
-        assert_eq!(s0.weights, vec![1.0, 3.0]);
-        assert_eq!(s0.diag, vec![1.0, 4.0, 3.0]);
-        assert_eq!(s0.rhs, vec![0.1, 0.3, 0.5]);
-        assert_eq!(s1.ends, vec![(0, 1)]);
-        assert_eq!(s1.weights, vec![2.0]);
-        assert_eq!(s1.rhs, vec![0.2, 0.4]);
+        let (w, h) = (7, 6);
+        let pixels: Vec<u32> = (0..(w * h) as u32).collect();
+        let index = pixels.clone();
+        let normals: Vec<[f64; 3]> = (0..w * h)
+            .map(|g| normalize3([0.05 * (g % w) as f64, -0.04 * (g / w) as f64, -1.0]))
+            .collect();
+        let (e, _) = Edges::new(w, h, &pixels, &index, &normals, &k, 0.999, 1.1);
+        let inside = |i: u32| (i as usize) < 3 * w;
+        let pick = |x: usize| (inside(e.a[x]) && inside(e.b[x])).then_some(0.5 + x as f64);
+        let whole = e.pixel_system(w * h, pick);
+        // Renumber the subset in reverse, so that the mapping matters.
+        let local: Vec<u32> = (0..w * h)
+            .map(|i| {
+                if i < 3 * w {
+                    (3 * w - 1 - i) as u32
+                } else {
+                    u32::MAX
+                }
+            })
+            .collect();
+        let sub = e.pixel_system_within(&local, 3 * w, pick);
+        assert_eq!(sub.weights, whole.weights);
+        for (&(a, b), &(wa, wb)) in sub.ends.iter().zip(&whole.ends) {
+            assert_eq!((a, b), (local[wa as usize], local[wb as usize]));
+        }
+        for i in 0..3 * w {
+            let l = local[i] as usize;
+            assert_eq!(sub.diag[l], whole.diag[i]);
+            assert_eq!(sub.rhs[l], whole.rhs[i]);
+        }
+        assert!(whole.diag[3 * w..].iter().all(|&d| d == 0.0));
     }
 
     #[test]

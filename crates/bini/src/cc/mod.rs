@@ -50,7 +50,7 @@ use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projectio
 
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
 use crossing::{after_merge, boruvka, crossing_edges, gather, Pairs};
-use edges::{Edges, PixelSystem, NO_EDGE};
+use edges::{Edges, NO_EDGE};
 use graph::{add_gauge_ridge, cg, GraphSystem, UnionFind};
 use multigrid::{mg_cg, mg_cg_strength};
 
@@ -571,12 +571,10 @@ fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
             }
         }
     }
-    let mut sys = edges.pixel_system(n, |e| edges.continuous[e].then_some(1.0));
-    add_gauge_ridge(&mut sys.diag);
     // The system is block-diagonal over the components: two groups of whole
     // components with about equal pixel counts (largest first, each to the
-    // lighter group) are solved side by side. The groups depend on the
-    // components alone, so the result does not depend on the thread count.
+    // lighter group) are built and solved side by side. The groups depend on
+    // the components alone, so the result does not depend on the thread count.
     let n_comp = comp.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
     let mut size = vec![0usize; n_comp];
     for &c in comp {
@@ -591,10 +589,22 @@ fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
         group[c] = g as u8;
         load[g] += size[c];
     }
-    let parts = sys.split(|i| group[comp[i] as usize] as usize);
-    let solve = |part: &(Vec<u32>, PixelSystem)| {
-        let (members, sub) = part;
-        let mut x: Vec<f64> = members.iter().map(|&i| f[i as usize]).collect();
+    // Each unknown's index within its group.
+    let mut local = vec![0u32; n];
+    let mut members: [Vec<u32>; 2] = [Vec::new(), Vec::new()];
+    for i in 0..n {
+        let m = &mut members[group[comp[i] as usize] as usize];
+        local[i] = m.len() as u32;
+        m.push(i as u32);
+    }
+    let solve = |g: usize| {
+        let in_group = |e: usize| {
+            edges.continuous[e] && group[comp[edges.a[e] as usize] as usize] as usize == g
+        };
+        let mut sub =
+            edges.pixel_system_within(&local, members[g].len(), |e| in_group(e).then_some(1.0));
+        add_gauge_ridge(&mut sub.diag);
+        let mut x: Vec<f64> = members[g].iter().map(|&i| f[i as usize]).collect();
         let graph = GraphSystem {
             pairs: &sub.ends,
             weights: &sub.weights,
@@ -603,9 +613,9 @@ fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
         let (iters, _) = mg_cg(&graph, &sub.rhs, &mut x, tol, CG_MAX_ITER);
         (x, iters)
     };
-    let ((x0, it0), (x1, it1)) = rayon::join(|| solve(&parts[0]), || solve(&parts[1]));
-    for ((members, _), x) in parts.iter().zip([x0, x1]) {
-        for (&i, v) in members.iter().zip(x) {
+    let ((x0, it0), (x1, it1)) = rayon::join(|| solve(0), || solve(1));
+    for (m, x) in members.iter().zip([x0, x1]) {
+        for (&i, v) in m.iter().zip(x) {
             f[i as usize] = v;
         }
     }
