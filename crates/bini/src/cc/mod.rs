@@ -421,12 +421,21 @@ fn integrate_on_pool(
     info.refine_cg_iterations = refine_iters;
     timings.solve += t_refine.elapsed().as_secs_f64();
 
-    // Gauge per connected part of the edge graph (see the crate docs).
-    let mut guf = UnionFind::new(n);
-    for e in 0..edges.len() {
-        guf.union(edges.a[e], edges.b[e]);
-    }
-    let (part, n_part) = guf.labels();
+    // Gauge per connected part of the edge graph (see the crate docs). When
+    // no edge crosses between components any more, the components are those
+    // parts (each grew along edges from a connected start); otherwise the
+    // parts are found afresh.
+    let found;
+    let (part, n_part): (&[u32], usize) = if cross.is_empty() {
+        (&comp, n_comp)
+    } else {
+        let mut guf = UnionFind::new(n);
+        for e in 0..edges.len() {
+            guf.union(edges.a[e], edges.b[e]);
+        }
+        found = guf.labels();
+        (&found.0, found.1)
+    };
     let mut gauged = u.clone();
     crate::fix_gauge(
         &mut gauged,
@@ -541,36 +550,6 @@ fn residual(edges: &Edges, u: &[f64], e: usize) -> f64 {
 /// the components' Laplacian. Returns the values and the CG iterations.
 fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
     let n = comp.len();
-    let mut f = vec![0.0; n];
-    let mut seen = vec![false; n];
-    let mut queue = std::collections::VecDeque::new();
-    for root in 0..n {
-        if seen[root] {
-            continue;
-        }
-        seen[root] = true;
-        queue.push_back(root);
-        while let Some(p) = queue.pop_front() {
-            for d in 0..8 {
-                let e = edges.dirs[8 * p + d];
-                if e == NO_EDGE || !edges.continuous[e as usize] {
-                    continue;
-                }
-                let e = e as usize;
-                // u_a - u_b = log_ratio.
-                let (q, value) = if d < 4 {
-                    (edges.b[e] as usize, f[p] - edges.log_ratio[e])
-                } else {
-                    (edges.a[e] as usize, f[p] + edges.log_ratio[e])
-                };
-                if !seen[q] {
-                    seen[q] = true;
-                    f[q] = value;
-                    queue.push_back(q);
-                }
-            }
-        }
-    }
     // The system is block-diagonal over the components: two groups of whole
     // components with about equal pixel counts (largest first, each to the
     // lighter group) are built and solved side by side. The groups depend on
@@ -598,13 +577,47 @@ fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
         m.push(i as u32);
     }
     let solve = |g: usize| {
+        // The spanning-tree start, component by component (each from its
+        // first unknown), in the group's local numbering.
+        let m = &members[g];
+        let mut x = vec![0.0; m.len()];
+        let mut seen = vec![false; m.len()];
+        let mut queue = std::collections::VecDeque::new();
+        for &root in m {
+            if seen[local[root as usize] as usize] {
+                continue;
+            }
+            seen[local[root as usize] as usize] = true;
+            queue.push_back(root as usize);
+            while let Some(p) = queue.pop_front() {
+                let xp = x[local[p] as usize];
+                for d in 0..8 {
+                    let e = edges.dirs[8 * p + d];
+                    if e == NO_EDGE || !edges.continuous[e as usize] {
+                        continue;
+                    }
+                    let e = e as usize;
+                    // u_a - u_b = log_ratio.
+                    let (q, value) = if d < 4 {
+                        (edges.b[e] as usize, xp - edges.log_ratio[e])
+                    } else {
+                        (edges.a[e] as usize, xp + edges.log_ratio[e])
+                    };
+                    let lq = local[q] as usize;
+                    if !seen[lq] {
+                        seen[lq] = true;
+                        x[lq] = value;
+                        queue.push_back(q);
+                    }
+                }
+            }
+        }
         let in_group = |e: usize| {
             edges.continuous[e] && group[comp[edges.a[e] as usize] as usize] as usize == g
         };
         let mut sub =
             edges.pixel_system_within(&local, members[g].len(), |e| in_group(e).then_some(1.0));
         add_gauge_ridge(&mut sub.diag);
-        let mut x: Vec<f64> = members[g].iter().map(|&i| f[i as usize]).collect();
         let graph = GraphSystem {
             pairs: &sub.ends,
             weights: &sub.weights,
@@ -614,6 +627,7 @@ fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
         (x, iters)
     };
     let ((x0, it0), (x1, it1)) = rayon::join(|| solve(0), || solve(1));
+    let mut f = vec![0.0; n];
     for (m, x) in members.iter().zip([x0, x1]) {
         for (&i, v) in m.iter().zip(x) {
             f[i as usize] = v;
