@@ -19,7 +19,10 @@
 //! ratio of ray distances instead, and with `z = 1` rays (as here) the ratio of
 //! depths along the optical axis.
 
+use rayon::prelude::*;
 use relief_geom::{dot3, Intrinsics};
+
+use super::graph::Csr;
 
 /// Forward neighbour offsets (dcol, drow): E, SE, S, SW. An edge is stored
 /// once, from its first pixel in row-major order.
@@ -155,6 +158,7 @@ impl Edges {
     /// The normal equations of `sum_e W_e (u_a - u_b - log_ratio_e)^2` over
     /// the `n` pixel unknowns, for the edges that `weight(e)` gives a weight
     /// (`None`: left out).
+    #[cfg(test)]
     pub fn pixel_system(&self, n: usize, weight: impl Fn(usize) -> Option<f64>) -> PixelSystem {
         let mut sys = PixelSystem {
             ends: Vec::new(),
@@ -204,7 +208,102 @@ impl Edges {
     }
 }
 
-/// A weighted least-squares system over pixels, from [`Edges::pixel_system`]:
+impl Edges {
+    /// [`Edges::pixel_system`] over every edge, with weights `weights[e]`,
+    /// in compressed rows: the matrix (`A = diag - W`, before any diagonal
+    /// the caller adds) and the right-hand side. Each pixel gathers its own
+    /// row, in parallel, in the order a scatter over the edges would add
+    /// them (first the edges that reach it, by their first pixel, then its
+    /// own, by direction), so the values and the column order are
+    /// `Csr::from_pairs`'s over `pixel_system`'s pairs, bit for bit.
+    /// `extra(i)` is added to each diagonal and right-hand side entry after
+    /// the edges (a prior: `(lambda, lambda p_i)`); `finish(d)` maps each
+    /// diagonal entry last (the gauge ridge).
+    pub(super) fn pixel_csr(
+        &self,
+        n: usize,
+        weights: &[f64],
+        extra: impl Fn(usize) -> (f64, f64) + Sync,
+        finish: impl Fn(f64) -> f64 + Sync,
+    ) -> (Csr, Vec<f64>) {
+        // Row order of the eight slots: reaching edges NW, N, NE, W (by
+        // their first pixel), then own edges E, SE, S, SW.
+        const SLOTS: [usize; 8] = [5, 6, 7, 4, 0, 1, 2, 3];
+        let mut count = vec![0u32; n + 1];
+        count[1..]
+            .par_iter_mut()
+            .with_min_len(4096)
+            .enumerate()
+            .for_each(|(i, c)| {
+                *c = SLOTS
+                    .iter()
+                    .filter(|&&d| self.dirs[8 * i + d] != NO_EDGE)
+                    .count() as u32;
+            });
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        let ptr = count;
+        let m = ptr[n] as usize;
+        let mut col = vec![0u32; m];
+        let mut val = vec![0.0; m];
+        let mut diag = vec![0.0; n];
+        let mut rhs = vec![0.0; n];
+        // Rows in chunks: each chunk owns its slice of the entries.
+        const CHUNK: usize = 4096;
+        let mut col_parts = Vec::new();
+        let mut val_parts = Vec::new();
+        {
+            let (mut c_rest, mut v_rest) = (&mut col[..], &mut val[..]);
+            for start in (0..n).step_by(CHUNK) {
+                let end = (start + CHUNK).min(n);
+                let len = (ptr[end] - ptr[start]) as usize;
+                let (c, cr) = c_rest.split_at_mut(len);
+                let (v, vr) = v_rest.split_at_mut(len);
+                col_parts.push(c);
+                val_parts.push(v);
+                (c_rest, v_rest) = (cr, vr);
+            }
+        }
+        diag.par_chunks_mut(CHUNK)
+            .zip(rhs.par_chunks_mut(CHUNK))
+            .zip(col_parts.into_par_iter().zip(val_parts))
+            .enumerate()
+            .for_each(|(chunk, ((dc, rc), (cc, vc)))| {
+                let mut k = 0;
+                for (li, (d, r)) in dc.iter_mut().zip(rc.iter_mut()).enumerate() {
+                    let i = chunk * CHUNK + li;
+                    let (mut dsum, mut rsum) = (0.0, 0.0);
+                    for &slot in &SLOTS {
+                        let e = self.dirs[8 * i + slot];
+                        if e == NO_EDGE {
+                            continue;
+                        }
+                        let e = e as usize;
+                        let w = weights[e];
+                        // Its own edge (i is `a`), or one that reaches it.
+                        let own = slot < 4;
+                        let other = if own { self.b[e] } else { self.a[e] };
+                        cc[k] = other;
+                        vc[k] = w;
+                        k += 1;
+                        dsum += w;
+                        if own {
+                            rsum += w * self.log_ratio[e];
+                        } else {
+                            rsum -= w * self.log_ratio[e];
+                        }
+                    }
+                    let (ed, er) = extra(i);
+                    *d = finish(dsum + ed);
+                    *r = rsum + er;
+                }
+            });
+        (Csr::new(ptr, col, val, diag), rhs)
+    }
+}
+
+/// A weighted least-squares system over pixels, from [`Edges::pixel_system_within`]:
 /// a graph Laplacian (`ends`, `weights`, `diag`) and its right-hand side.
 pub(crate) struct PixelSystem {
     pub ends: Vec<(u32, u32)>,
@@ -259,6 +358,61 @@ mod tests {
             assert_eq!(sub.rhs[l], whole.rhs[i]);
         }
         assert!(whole.diag[3 * w..].iter().all(|&d| d == 0.0));
+    }
+
+    #[test]
+    fn pixel_rows_gathered_in_parallel_equal_the_scatter_bit_for_bit() {
+        // A 9 x 7 domain with a hole (so some slots are empty), and weights,
+        // a prior term and a ridge that all differ per entry.
+        let k = Intrinsics {
+            fx: 40.0,
+            fy: 40.0,
+            cx: 4.0,
+            cy: 3.0,
+        };
+        let (w, h) = (9, 7);
+        let hole = |g: usize| (3..5).contains(&(g % w)) && (2..4).contains(&(g / w));
+        let pixels: Vec<u32> = (0..(w * h) as u32).filter(|&g| !hole(g as usize)).collect();
+        let mut index = vec![u32::MAX; w * h];
+        for (i, &g) in pixels.iter().enumerate() {
+            index[g as usize] = i as u32;
+        }
+        let normals: Vec<[f64; 3]> = pixels
+            .iter()
+            .map(|&g| {
+                normalize3([
+                    0.03 * (g as usize % w) as f64,
+                    -0.05 * (g as usize / w) as f64,
+                    -1.0,
+                ])
+            })
+            .collect();
+        let (e, _) = Edges::new(w, h, &pixels, &index, &normals, &k, 0.999, 1.1);
+        let n = pixels.len();
+        let weights: Vec<f64> = (0..e.len()).map(|x| 0.3 + 0.01 * x as f64).collect();
+        let extra = |i: usize| {
+            if i.is_multiple_of(3) {
+                (0.7, 0.7 * i as f64)
+            } else {
+                (0.0, 0.0)
+            }
+        };
+        let finish = |d: f64| d * (1.0 + 1e-12);
+        let (a, rhs) = e.pixel_csr(n, &weights, extra, finish);
+        let mut sys = e.pixel_system(n, |x| Some(weights[x]));
+        for i in 0..n {
+            let (ed, er) = extra(i);
+            sys.diag[i] += ed;
+            sys.rhs[i] += er;
+            sys.diag[i] = finish(sys.diag[i]);
+        }
+        let b = Csr::from_pairs(sys.diag.clone(), &sys.ends, &sys.weights);
+        assert_eq!(a.ptr, b.ptr);
+        assert_eq!(a.col, b.col);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.val), bits(&b.val));
+        assert_eq!(bits(&a.diag), bits(&b.diag));
+        assert_eq!(bits(&rhs), bits(&sys.rhs));
     }
 
     #[test]

@@ -93,8 +93,14 @@ impl GraphSystem<'_> {
 /// gauge.
 pub(crate) fn add_gauge_ridge(diag: &mut [f64]) {
     for d in diag {
-        *d *= 1.0 + 1e-12;
+        *d = gauge_ridge(*d);
     }
+}
+
+/// One diagonal entry with the gauge ridge of [`add_gauge_ridge`].
+#[inline]
+pub(crate) fn gauge_ridge(d: f64) -> f64 {
+    d * (1.0 + 1e-12)
 }
 
 /// Jacobi-preconditioned CG for `A x = b` from the given `x`, until

@@ -34,6 +34,18 @@ pub(crate) fn mg_cg_strength(
     pcg(&mg.levels[0], b, x, tol, max_iter, |r, z| mg.apply(r, z))
 }
 
+/// [`mg_cg`] for a system given in compressed rows.
+pub(crate) fn mg_cg_csr(
+    a: Csr,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+) -> (usize, bool) {
+    let mg = Multigrid::from_csr(a, 0.0);
+    pcg(&mg.levels[0], b, x, tol, max_iter, |r, z| mg.apply(r, z))
+}
+
 /// Preconditioned CG; `precondition(r, z)` writes `z = M^-1 r`. Rows with a
 /// zero diagonal are left alone and do not count in `|b|`.
 fn pcg(
@@ -307,7 +319,12 @@ const COARSEST: usize = 32;
 
 impl Multigrid {
     pub fn new(a: &GraphSystem<'_>, theta: f64) -> Self {
-        let mut levels = vec![Csr::from_pairs(a.diag.to_vec(), a.pairs, a.weights)];
+        Self::from_csr(Csr::from_pairs(a.diag.to_vec(), a.pairs, a.weights), theta)
+    }
+
+    /// The multigrid of a system given in compressed rows.
+    pub fn from_csr(fine: Csr, theta: f64) -> Self {
+        let mut levels = vec![fine];
         let mut aggregates = Vec::new();
         loop {
             let fine = levels.last().unwrap();

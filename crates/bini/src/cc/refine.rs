@@ -28,8 +28,8 @@
 use rayon::prelude::*;
 
 use super::edges::Edges;
-use super::graph::{add_gauge_ridge, GraphSystem};
-use super::multigrid::mg_cg;
+use super::graph::gauge_ridge;
+use super::multigrid::mg_cg_csr;
 use super::{outlier_factor, residual, SUSPECT_WEIGHT};
 
 /// Refines log depths `u` in place; returns the CG iterations taken.
@@ -62,20 +62,16 @@ pub(super) fn refine(
             }
         })
         .collect();
-    let mut sys = edges.pixel_system(u.len(), |e| Some(weights[e]));
-    if let Some((pv, lambda)) = prior {
-        for (i, p) in pv.iter().enumerate() {
-            if p.is_finite() {
-                sys.diag[i] += lambda;
-                sys.rhs[i] += lambda * p;
-            }
-        }
-    }
-    add_gauge_ridge(&mut sys.diag);
-    let graph = GraphSystem {
-        pairs: &sys.ends,
-        weights: &sys.weights,
-        diag: &sys.diag,
-    };
-    mg_cg(&graph, &sys.rhs, u, tol, iterations).0
+    // The system in compressed rows, each pixel's row gathered in parallel
+    // (the prior on the diagonal, then the gauge ridge).
+    let (a, rhs) = edges.pixel_csr(
+        u.len(),
+        &weights,
+        |i| match prior {
+            Some((pv, lambda)) if pv[i].is_finite() => (*lambda, lambda * pv[i]),
+            _ => (0.0, 0.0),
+        },
+        gauge_ridge,
+    );
+    mg_cg_csr(a, &rhs, u, tol, iterations).0
 }
