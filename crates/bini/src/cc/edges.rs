@@ -178,68 +178,48 @@ impl Edges {
         }
         sys
     }
-
-    /// [`Edges::pixel_system`] over a subset of the unknowns, renumbered:
-    /// unknown `i` of the subset is `local[i]` (`0..n_local`). `weight(e)`
-    /// must give `None` for every edge with an end outside the subset.
-    pub fn pixel_system_within(
-        &self,
-        local: &[u32],
-        n_local: usize,
-        weight: impl Fn(usize) -> Option<f64>,
-    ) -> PixelSystem {
-        let mut sys = PixelSystem {
-            ends: Vec::new(),
-            weights: Vec::new(),
-            diag: vec![0.0; n_local],
-            rhs: vec![0.0; n_local],
-        };
-        for e in 0..self.len() {
-            let Some(w) = weight(e) else { continue };
-            let (a, b) = (local[self.a[e] as usize], local[self.b[e] as usize]);
-            sys.ends.push((a, b));
-            sys.weights.push(w);
-            sys.diag[a as usize] += w;
-            sys.diag[b as usize] += w;
-            sys.rhs[a as usize] += w * self.log_ratio[e];
-            sys.rhs[b as usize] -= w * self.log_ratio[e];
-        }
-        sys
-    }
 }
 
 impl Edges {
-    /// [`Edges::pixel_system`] over every edge, with weights `weights[e]`,
-    /// in compressed rows: the matrix (`A = diag - W`, before any diagonal
-    /// the caller adds) and the right-hand side. Each pixel gathers its own
-    /// row, in parallel, in the order a scatter over the edges would add
-    /// them (first the edges that reach it, by their first pixel, then its
-    /// own, by direction), so the values and the column order are
-    /// `Csr::from_pairs`'s over `pixel_system`'s pairs, bit for bit.
-    /// `extra(i)` is added to each diagonal and right-hand side entry after
-    /// the edges (a prior: `(lambda, lambda p_i)`); `finish(d)` maps each
-    /// diagonal entry last (the gauge ridge).
+    /// The normal equations of `sum_e W_e (u_a - u_b - log_ratio_e)^2` in
+    /// compressed rows, for the rows `rows` (unknowns, ascending), with
+    /// `column(j)` the row of unknown `j` and `W_e = weight(e)` (`None`:
+    /// left out; it must be `None` for every edge from a row to an unknown
+    /// outside `rows`): the matrix (`A = diag - W`) and the right-hand side.
+    /// Each row is gathered on its own, in parallel, in the order a scatter
+    /// over the edges would add to it (first the edges that reach it, by
+    /// their first pixel, then its own, by direction), so the values and the
+    /// column order are `Csr::from_pairs`'s over [`Edges::pixel_system`]'s
+    /// pairs, bit for bit. `extra(i)` (row `i`) is added to its diagonal and
+    /// right-hand side after the edges (a prior: `(lambda, lambda p)`);
+    /// `finish(d)` maps each diagonal entry last (the gauge ridge).
     pub(super) fn pixel_csr(
         &self,
-        n: usize,
-        weights: &[f64],
+        rows: &[u32],
+        column: impl Fn(u32) -> u32 + Sync,
+        weight: impl Fn(usize) -> Option<f64> + Sync,
         extra: impl Fn(usize) -> (f64, f64) + Sync,
         finish: impl Fn(f64) -> f64 + Sync,
     ) -> (Csr, Vec<f64>) {
         // Row order of the eight slots: reaching edges NW, N, NE, W (by
         // their first pixel), then own edges E, SE, S, SW.
         const SLOTS: [usize; 8] = [5, 6, 7, 4, 0, 1, 2, 3];
+        let n = rows.len();
+        let weight = &weight;
+        let entries = |p: usize| {
+            SLOTS.iter().filter_map(move |&d| {
+                let e = self.dirs[8 * p + d];
+                (e != NO_EDGE)
+                    .then(|| weight(e as usize).map(|w| (d, e as usize, w)))
+                    .flatten()
+            })
+        };
         let mut count = vec![0u32; n + 1];
         count[1..]
             .par_iter_mut()
             .with_min_len(4096)
-            .enumerate()
-            .for_each(|(i, c)| {
-                *c = SLOTS
-                    .iter()
-                    .filter(|&&d| self.dirs[8 * i + d] != NO_EDGE)
-                    .count() as u32;
-            });
+            .zip(rows)
+            .for_each(|(c, &p)| *c = entries(p as usize).count() as u32);
         for i in 0..n {
             count[i + 1] += count[i];
         }
@@ -274,17 +254,10 @@ impl Edges {
                 for (li, (d, r)) in dc.iter_mut().zip(rc.iter_mut()).enumerate() {
                     let i = chunk * CHUNK + li;
                     let (mut dsum, mut rsum) = (0.0, 0.0);
-                    for &slot in &SLOTS {
-                        let e = self.dirs[8 * i + slot];
-                        if e == NO_EDGE {
-                            continue;
-                        }
-                        let e = e as usize;
-                        let w = weights[e];
-                        // Its own edge (i is `a`), or one that reaches it.
+                    for (slot, e, w) in entries(rows[i] as usize) {
+                        // Its own edge (the row is `a`), or one that reaches it.
                         let own = slot < 4;
-                        let other = if own { self.b[e] } else { self.a[e] };
-                        cc[k] = other;
+                        cc[k] = column(if own { self.b[e] } else { self.a[e] });
                         vc[k] = w;
                         k += 1;
                         dsum += w;
@@ -303,8 +276,10 @@ impl Edges {
     }
 }
 
-/// A weighted least-squares system over pixels, from [`Edges::pixel_system_within`]:
+/// A weighted least-squares system over pixels, from [`Edges::pixel_system`]
+/// (the tests' reference for [`Edges::pixel_csr`]):
 /// a graph Laplacian (`ends`, `weights`, `diag`) and its right-hand side.
+#[cfg(test)]
 pub(crate) struct PixelSystem {
     pub ends: Vec<(u32, u32)>,
     pub weights: Vec<f64>,
@@ -347,15 +322,23 @@ mod tests {
                 }
             })
             .collect();
-        let sub = e.pixel_system_within(&local, 3 * w, pick);
-        assert_eq!(sub.weights, whole.weights);
-        for (&(a, b), &(wa, wb)) in sub.ends.iter().zip(&whole.ends) {
-            assert_eq!((a, b), (local[wa as usize], local[wb as usize]));
-        }
+        let rows: Vec<u32> = (0..3 * w as u32).collect();
+        let (sub, rhs) = e.pixel_csr(&rows, |j| local[j as usize], pick, |_| (0.0, 0.0), |d| d);
+        // The scatter over the whole grid, in compressed rows; the subset's
+        // rows are its first ones.
+        let reference = Csr::from_pairs(whole.diag.clone(), &whole.ends, &whole.weights);
         for i in 0..3 * w {
-            let l = local[i] as usize;
-            assert_eq!(sub.diag[l], whole.diag[i]);
-            assert_eq!(sub.rhs[l], whole.rhs[i]);
+            let got: Vec<(u32, u64)> = sub
+                .row(i)
+                .map(|k| (sub.col[k], sub.val[k].to_bits()))
+                .collect();
+            let want: Vec<(u32, u64)> = reference
+                .row(i)
+                .map(|k| (local[reference.col[k] as usize], reference.val[k].to_bits()))
+                .collect();
+            assert_eq!(got, want, "row {i}");
+            assert_eq!(sub.diag[i].to_bits(), whole.diag[i].to_bits());
+            assert_eq!(rhs[i].to_bits(), whole.rhs[i].to_bits());
         }
         assert!(whole.diag[3 * w..].iter().all(|&d| d == 0.0));
     }
@@ -398,7 +381,8 @@ mod tests {
             }
         };
         let finish = |d: f64| d * (1.0 + 1e-12);
-        let (a, rhs) = e.pixel_csr(n, &weights, extra, finish);
+        let rows: Vec<u32> = (0..n as u32).collect();
+        let (a, rhs) = e.pixel_csr(&rows, |j| j, |x| Some(weights[x]), extra, finish);
         let mut sys = e.pixel_system(n, |x| Some(weights[x]));
         for i in 0..n {
             let (ed, er) = extra(i);

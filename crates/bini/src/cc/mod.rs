@@ -51,8 +51,8 @@ use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projectio
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
 use crossing::{after_merge, boruvka, crossing_edges, gather, Pairs};
 use edges::{Edges, NO_EDGE};
-use graph::{add_gauge_ridge, cg, GraphSystem, UnionFind};
-use multigrid::{mg_cg, mg_cg_strength};
+use graph::{add_gauge_ridge, cg, gauge_ridge, GraphSystem, UnionFind};
+use multigrid::{mg_cg, mg_cg_csr, mg_cg_strength};
 
 /// Parameters of continuous-components integration; `Default` gives the
 /// paper's DiLiGenT settings.
@@ -612,18 +612,16 @@ fn fill(edges: &Edges, comp: &[u32], tol: f64) -> (Vec<f64>, usize) {
                 }
             }
         }
-        let in_group = |e: usize| {
-            edges.continuous[e] && group[comp[edges.a[e] as usize] as usize] as usize == g
-        };
-        let mut sub =
-            edges.pixel_system_within(&local, members[g].len(), |e| in_group(e).then_some(1.0));
-        add_gauge_ridge(&mut sub.diag);
-        let graph = GraphSystem {
-            pairs: &sub.ends,
-            weights: &sub.weights,
-            diag: &sub.diag,
-        };
-        let (iters, _) = mg_cg(&graph, &sub.rhs, &mut x, tol, CG_MAX_ITER);
+        // Continuous edges never leave a component, so a row's continuous
+        // edges all stay in its group.
+        let (a, rhs) = edges.pixel_csr(
+            m,
+            |j| local[j as usize],
+            |e| edges.continuous[e].then_some(1.0),
+            |_| (0.0, 0.0),
+            gauge_ridge,
+        );
+        let (iters, _) = mg_cg_csr(a, &rhs, &mut x, tol, CG_MAX_ITER);
         (x, iters)
     };
     let ((x0, it0), (x1, it1)) = rayon::join(|| solve(0), || solve(1));

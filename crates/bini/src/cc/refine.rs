@@ -64,9 +64,11 @@ pub(super) fn refine(
         .collect();
     // The system in compressed rows, each pixel's row gathered in parallel
     // (the prior on the diagonal, then the gauge ridge).
+    let rows: Vec<u32> = (0..u.len() as u32).collect();
     let (a, rhs) = edges.pixel_csr(
-        u.len(),
-        &weights,
+        &rows,
+        |j| j,
+        |e| Some(weights[e]),
         |i| match prior {
             Some((pv, lambda)) if pv[i].is_finite() => (*lambda, lambda * pv[i]),
             _ => (0.0, 0.0),
