@@ -266,8 +266,9 @@ impl Pairs {
 
 #[cfg(test)]
 mod tests {
+    use super::super::edges::test_graph;
     use super::*;
-    use relief_geom::{normalize3, Intrinsics};
+    use relief_geom::Intrinsics;
 
     /// A 7 x 6 grid of varied normals, cut into components by columns, with
     /// a varied fill, scales and equation scales.
@@ -279,11 +280,13 @@ mod tests {
             cy: 2.4,
         };
         let (w, h) = (7, 6);
-        let pixels: Vec<u32> = (0..(w * h) as u32).collect();
-        let normals: Vec<[f64; 3]> = (0..w * h)
-            .map(|i| normalize3([0.1 * (i % 5) as f64 - 0.2, 0.07 * (i % 3) as f64, -1.0]))
-            .collect();
-        let (edges, _) = Edges::new(w, h, &pixels, &pixels, &normals, &k, 0.999, 1.1);
+        let (edges, _) = test_graph(
+            w,
+            h,
+            &k,
+            |_| false,
+            |i| [0.1 * (i % 5) as f64 - 0.2, 0.07 * (i % 3) as f64, -1.0],
+        );
         let comp: Vec<u32> = (0..w * h).map(|i| ((i % w) / 2) as u32).collect();
         let n_comp = 4;
         let f: Vec<f64> = (0..w * h).map(|i| 0.013 * i as f64 - 0.2).collect();

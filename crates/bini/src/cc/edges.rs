@@ -287,6 +287,30 @@ pub(crate) struct PixelSystem {
     pub rhs: Vec<f64>,
 }
 
+/// The graph of a small test grid: `w x h` pixels minus those `hole` drops,
+/// with `normal(g)` per grid index (normalised) and continuity cosine 0.999.
+/// Returns the graph and the grid index of each unknown.
+#[cfg(test)]
+pub(super) fn test_graph(
+    w: usize,
+    h: usize,
+    k: &Intrinsics,
+    hole: impl Fn(usize) -> bool,
+    normal: impl Fn(usize) -> [f64; 3],
+) -> (Edges, Vec<u32>) {
+    let pixels: Vec<u32> = (0..(w * h) as u32).filter(|&g| !hole(g as usize)).collect();
+    let mut index = vec![u32::MAX; w * h];
+    for (i, &g) in pixels.iter().enumerate() {
+        index[g as usize] = i as u32;
+    }
+    let normals: Vec<[f64; 3]> = pixels
+        .iter()
+        .map(|&g| relief_geom::normalize3(normal(g as usize)))
+        .collect();
+    let (e, _) = Edges::new(w, h, &pixels, &index, &normals, k, 0.999, 1.1);
+    (e, pixels)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -303,12 +327,13 @@ mod tests {
             cy: 2.5,
         };
         let (w, h) = (7, 6);
-        let pixels: Vec<u32> = (0..(w * h) as u32).collect();
-        let index = pixels.clone();
-        let normals: Vec<[f64; 3]> = (0..w * h)
-            .map(|g| normalize3([0.05 * (g % w) as f64, -0.04 * (g / w) as f64, -1.0]))
-            .collect();
-        let (e, _) = Edges::new(w, h, &pixels, &index, &normals, &k, 0.999, 1.1);
+        let (e, _) = test_graph(
+            w,
+            h,
+            &k,
+            |_| false,
+            |g| [0.05 * (g % w) as f64, -0.04 * (g / w) as f64, -1.0],
+        );
         let inside = |i: u32| (i as usize) < 3 * w;
         let pick = |x: usize| (inside(e.a[x]) && inside(e.b[x])).then_some(0.5 + x as f64);
         let whole = e.pixel_system(w * h, pick);
@@ -355,22 +380,9 @@ mod tests {
         };
         let (w, h) = (9, 7);
         let hole = |g: usize| (3..5).contains(&(g % w)) && (2..4).contains(&(g / w));
-        let pixels: Vec<u32> = (0..(w * h) as u32).filter(|&g| !hole(g as usize)).collect();
-        let mut index = vec![u32::MAX; w * h];
-        for (i, &g) in pixels.iter().enumerate() {
-            index[g as usize] = i as u32;
-        }
-        let normals: Vec<[f64; 3]> = pixels
-            .iter()
-            .map(|&g| {
-                normalize3([
-                    0.03 * (g as usize % w) as f64,
-                    -0.05 * (g as usize / w) as f64,
-                    -1.0,
-                ])
-            })
-            .collect();
-        let (e, _) = Edges::new(w, h, &pixels, &index, &normals, &k, 0.999, 1.1);
+        let (e, pixels) = test_graph(w, h, &k, hole, |g| {
+            [0.03 * (g % w) as f64, -0.05 * (g / w) as f64, -1.0]
+        });
         let n = pixels.len();
         let weights: Vec<f64> = (0..e.len()).map(|x| 0.3 + 0.01 * x as f64).collect();
         let extra = |i: usize| {

@@ -576,22 +576,7 @@ fn aggregate_strong(a: &Csr, theta: f64) -> (Vec<u32>, usize) {
 /// entries; columns kept ascending, as [`Csr::from_pairs`] gives them, so
 /// that the matching breaks ties the same way on every level).
 fn galerkin(a: &Csr, agg: &[u32], nc: usize) -> Csr {
-    // Members of each aggregate, in fine order.
-    let mut start = vec![0u32; nc + 1];
-    for &c in agg.iter().filter(|&&c| c != u32::MAX) {
-        start[c as usize + 1] += 1;
-    }
-    for c in 0..nc {
-        start[c + 1] += start[c];
-    }
-    let mut next = start.clone();
-    let mut members = vec![0u32; start[nc] as usize];
-    for (i, &c) in agg.iter().enumerate() {
-        if c != u32::MAX {
-            members[next[c as usize] as usize] = i as u32;
-            next[c as usize] += 1;
-        }
-    }
+    let (start, members) = aggregate_members(agg, nc);
     let rows = |range: Range<usize>| galerkin_rows(a, agg, &members, &start, range, nc);
     if nc < PARALLEL_MG_ROWS / 2 {
         let part = rows(0..nc);
@@ -609,6 +594,28 @@ fn galerkin(a: &Csr, agg: &[u32], nc: usize) -> Csr {
     first.val.extend(second.val);
     first.diag.extend(second.diag);
     Csr::new(first.ptr, first.col, first.val, first.diag)
+}
+
+/// The members of each aggregate, in fine order: those of aggregate `c` are
+/// `members[start[c]..start[c + 1]]` (unknowns without one, `u32::MAX`, are
+/// in none). Returns (start, members).
+fn aggregate_members(agg: &[u32], nc: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; nc + 1];
+    for &c in agg.iter().filter(|&&c| c != u32::MAX) {
+        start[c as usize + 1] += 1;
+    }
+    for c in 0..nc {
+        start[c + 1] += start[c];
+    }
+    let mut next = start.clone();
+    let mut members = vec![0u32; start[nc] as usize];
+    for (i, &c) in agg.iter().enumerate() {
+        if c != u32::MAX {
+            members[next[c as usize] as usize] = i as u32;
+            next[c as usize] += 1;
+        }
+    }
+    (start, members)
 }
 
 /// Coarse rows of a Galerkin product, `ptr` relative to the first of them.
@@ -912,22 +919,7 @@ mod two_thread_tests {
         assert!(nc >= PARALLEL_MG_ROWS / 2, "{nc} coarse rows: not split");
         let split = on_threads(2, || galerkin(&a, &agg, nc));
         // One pass over every coarse row.
-        let (start, members) = {
-            let mut start = vec![0u32; nc + 1];
-            for &c in &agg {
-                start[c as usize + 1] += 1;
-            }
-            for c in 0..nc {
-                start[c + 1] += start[c];
-            }
-            let mut next = start.clone();
-            let mut members = vec![0u32; start[nc] as usize];
-            for (i, &c) in agg.iter().enumerate() {
-                members[next[c as usize] as usize] = i as u32;
-                next[c as usize] += 1;
-            }
-            (start, members)
-        };
+        let (start, members) = aggregate_members(&agg, nc);
         let one = galerkin_rows(&a, &agg, &members, &start, 0..nc, nc);
         assert_eq!(split.ptr, one.ptr);
         assert_eq!(split.col, one.col);
