@@ -143,3 +143,35 @@ fn an_empty_mask_is_an_error() {
     .unwrap_err();
     assert_eq!(err, BiniError::EmptyMask);
 }
+
+#[test]
+fn calls_from_inside_the_thread_pool_finish_with_the_same_depth() {
+    // Eight integrations side by side on rayon's global pool, each calling
+    // into that pool itself (a caller's `par_iter` over images), against one
+    // call from outside any pool. A call that parked its pool thread while
+    // the work it queued waited for a free one would hang here once every
+    // pool thread holds a call.
+    let projection = default_perspective(W, H);
+    let r = render(&sphere_cap(), W, H, &projection);
+    let params = CcParams::default();
+    let mut steps = 0;
+    let outside = integrate_cc(&r.normals, &r.mask, &projection, &params, &mut |_| {
+        steps += 1
+    })
+    .unwrap();
+    assert_eq!(steps, outside.info.iterations, "one report per IRLS step");
+    use rayon::prelude::*;
+    let inside: Vec<_> = (0..8)
+        .into_par_iter()
+        .map(|_| integrate_cc(&r.normals, &r.mask, &projection, &params, &mut |_| {}).unwrap())
+        .collect();
+    for out in inside {
+        let same = out
+            .depth
+            .as_slice()
+            .iter()
+            .zip(outside.depth.as_slice())
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same, "depth differs from the call outside the pool");
+    }
+}

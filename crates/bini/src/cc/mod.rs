@@ -164,6 +164,12 @@ pub fn integrate_cc(
     // instead of each waking the pool from outside, which cost more than
     // the sweeps gained (pot1's refinement: 24 ms on the calling thread,
     // 17 ms on the pool). The steps' reports come back over a channel.
+    // Called from a pool thread already (a caller's `par_iter` over images),
+    // it runs right there: a blocked pool thread waiting for work it queued
+    // could starve the pool.
+    if rayon::current_thread_index().is_some() {
+        return integrate_on_pool(normals, mask, projection, params, progress);
+    }
     let (tx, rx) = std::sync::mpsc::channel::<Progress>();
     std::thread::scope(|threads| {
         let worker = threads.spawn(move || {
