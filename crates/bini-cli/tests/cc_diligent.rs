@@ -5,7 +5,7 @@
 //!
 //! Measured with this build (MADE mm, port in brackets): bear 0.018 (0.017),
 //! buddha 0.163 (0.119), cat 0.042 (0.041), cow 0.080 (0.091), goblet 2.22
-//! (9.501), pot1 0.424 (0.392), pot2 0.127 (0.134), reading 0.097 (0.105);
+//! (9.501), pot1 0.427 (0.392), pot2 0.127 (0.134), reading 0.093 (0.105);
 //! mean without goblet 0.136 (0.128). The solver changes of the speed work
 //! moved them within a few per cent: summation orders and multigrid for
 //! buddha's cold scale solves (buddha 0.167 → 0.171, cat 0.039 → 0.043,
@@ -13,7 +13,9 @@
 //! reweighted scale solves (buddha 0.171 → 0.166, goblet 1.99 → 2.22,
 //! reading 0.087 → 0.093), then the two-thread (hybrid) Gauss-Seidel
 //! smoother, which changes the five unconverged refinement steps (buddha
-//! 0.166 → 0.163, cat 0.044 → 0.042, reading 0.093 → 0.097). Without the final refinement
+//! 0.166 → 0.163, cat 0.044 → 0.042, reading 0.093 → 0.097), then the
+//! strong-coupling multigrid for the cold scale solves from 1,024
+//! components (pot1 0.424 → 0.427, reading 0.097 → 0.093). Without the final refinement
 //! (`refine_iterations = 0`, the paper's method as described) bear was 0.039,
 //! cat 0.063 and buddha 0.174: five within 10 %.
 
@@ -42,9 +44,9 @@ const MEASURED_MADE: [(&str, f64); 8] = [
     ("cat", 0.042),
     ("cow", 0.080),
     ("goblet", 2.22),
-    ("pot1", 0.424),
+    ("pot1", 0.427),
     ("pot2", 0.127),
-    ("reading", 0.097),
+    ("reading", 0.093),
 ];
 const HEADROOM: f64 = 1.15;
 

@@ -17,10 +17,10 @@
 //!    after each merge, then BiNI-style bilateral weights times a soft outlier
 //!    factor `sigmoid(3.89 (-log10 |r| - 4))` (0.02 at |r| = 1e-3, 0.98 at
 //!    1e-5). Suspect edges enter with a fixed small weight. Small systems
-//!    are solved by Jacobi CG on two threads; from 1,024 components the
-//!    reweighted ones use CG with multigrid over standard aggregation of the
-//!    strong couplings, and the cold uniform-weight one after a merge of
-//!    10,000 or more components the pairwise multigrid.
+//!    are solved by Jacobi CG on two threads; from 1,024 components CG with
+//!    multigrid over standard aggregation of the strong couplings, except
+//!    the cold uniform-weight solve after a merge of 10,000 or more
+//!    components, which uses the pairwise multigrid.
 //! 5. **Merging.** Every [`CcParams::merge_every`] iterations, or once the
 //!    relative energy change is below [`CcParams::merge_tol`], each component
 //!    picks its crossing edge with the smallest |residual| and components
@@ -101,20 +101,23 @@ const PAR_MIN: usize = 4096;
 /// is buddha's 13,884, unchanged in time).
 const MG_COLD_COMPONENTS: usize = 10_000;
 
-/// From this many components the reweighted (warm) scale solves use CG
+/// From this many components the scale solves (the cold one right after a
+/// merge below [`MG_COLD_COMPONENTS`], and the reweighted, warm ones) use CG
 /// preconditioned by multigrid over standard aggregation of the strong
-/// couplings ([`WARM_STRENGTH`]). Their weights span many orders of
-/// magnitude (the outlier factor, suspect edges), which Jacobi handles
+/// couplings ([`STRONG`]). The reweighted weights span many orders
+/// of magnitude (the outlier factor, suspect edges), which Jacobi handles
 /// badly and aggregation across weak couplings too. Measured (Python
 /// prototype with pyamg, then this code): plant's 37k-component solves take
 /// 16-34 iterations against Jacobi's 900-1,600, and buddha's 14k-component
-/// ones 6-10 against 190-250.
-const MG_WARM_COMPONENTS: usize = 1024;
+/// ones 6-10 against 190-250. For the cold solves between 1,024 and 10,000
+/// components (buddha's 3,110 after its first merge) it replaced Jacobi:
+/// DiLiGenT's eight 0.824 -> 0.772 s same run, plant 2.78-2.86 -> 2.60-2.77 s.
+const MG_STRONG_COMPONENTS: usize = 1024;
 
-/// Strength threshold of the warm solves' aggregation: `w_ij >= theta
+/// Strength threshold of the strong-coupling aggregation: `w_ij >= theta
 /// sqrt(d_i d_j)`. 0.05 was fastest on DiLiGenT and plant among 0.01, 0.05,
 /// 0.08 and 0.15.
-const WARM_STRENGTH: f64 = 0.05;
+const STRONG: f64 = 0.05;
 
 /// Weight of a suspect edge (ratio out of range) relative to a normal one.
 const SUSPECT_WEIGHT: f64 = 1e-3;
@@ -326,20 +329,14 @@ fn integrate_on_pool(
             diag: &diag,
         };
         // The first solve after a merge starts cold with uniform weights:
-        // pairwise multigrid's ground (plant, 155k components: 11 iterations
-        // against Jacobi's 604). Reweighted solves start warm; from
-        // MG_WARM_COMPONENTS their multigrid aggregates strong couplings only.
+        // from MG_COLD_COMPONENTS pairwise multigrid's ground (plant, 155k
+        // components: 11 iterations against Jacobi's 604). Reweighted solves
+        // start warm. From MG_STRONG_COMPONENTS the rest use the multigrid
+        // that aggregates strong couplings only.
         let (cg_iters, cg_ok) = if since_merge == 1 && n_comp >= MG_COLD_COMPONENTS {
             mg_cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
-        } else if since_merge > 1 && n_comp >= MG_WARM_COMPONENTS {
-            mg_cg_strength(
-                &sys,
-                &rhs,
-                &mut s,
-                params.cg_tol,
-                CG_MAX_ITER,
-                WARM_STRENGTH,
-            )
+        } else if n_comp >= MG_STRONG_COMPONENTS {
+            mg_cg_strength(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER, STRONG)
         } else {
             cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
         };
