@@ -189,7 +189,7 @@ impl Edges {
     /// Each row is gathered on its own, in parallel, in the order a scatter
     /// over the edges would add to it (first the edges that reach it, by
     /// their first pixel, then its own, by direction), so the values and the
-    /// column order are `Csr::from_pairs`'s over [`Edges::pixel_system`]'s
+    /// column order are `Csr::from_pairs`'s over the test-only `Edges::pixel_system`'s
     /// pairs, bit for bit. `extra(i)` (row `i`) is added to its diagonal and
     /// right-hand side after the edges (a prior: `(lambda, lambda p)`);
     /// `finish(d)` maps each diagonal entry last (the gauge ridge).

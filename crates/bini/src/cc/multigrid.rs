@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use super::graph::{row_dot_from, Csr, GraphSystem, VEC_CHUNK};
 
-/// CG preconditioned by [`Multigrid`], as [`cg`] otherwise.
+/// CG preconditioned by [`Multigrid`], as [`super::graph::cg`] otherwise.
 pub(crate) fn mg_cg(
     a: &GraphSystem<'_>,
     b: &[f64],
