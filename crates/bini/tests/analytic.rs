@@ -5,7 +5,7 @@
 use relief_bini::{integrate, BiniParams, Solver};
 use relief_geom::{Grid, Projection};
 use relief_metrics::{relative_rmse_ls, Alignment};
-use relief_synth::{default_orthographic, default_perspective, render, StepParams, Surface};
+use relief_synth::{default_orthographic, default_perspective, render, Bump, StepParams, Surface};
 
 // BiNI's one-sided differences are first-order accurate, so the error of a
 // curved surface scales with pixel size over curvature radius: 128 x 96 puts
@@ -136,7 +136,8 @@ fn step_pieces_are_kept_where_equal_weights_smear_them() {
             "k = 0 should smear the step ({}): {smooth:.2e}",
             projection.name()
         );
-        // Not 1e-3 at this size: see the next test for why, and how it scales.
+        // Not 1e-3 at this size: see the tests below for why, how it scales,
+        // and the size at which every piece is within 1e-3.
         let bound = match projection {
             Projection::Orthographic { .. } => 6e-3,
             Projection::Perspective(_) => 1.3e-2,
@@ -210,6 +211,154 @@ fn the_step_error_is_the_first_column_past_the_jump_joined_to_piece_0() {
         (0.4..0.6).contains(&(double / full)),
         "{double:.2e} at twice the size vs {full:.2e}"
     );
+}
+
+/// Worst relative RMSE over the two pieces of `surface` (a step) at `w x h`,
+/// each aligned on its own, leaving out the two columns next to the jump;
+/// and the run's output.
+fn step_pieces_error(
+    p: StepParams,
+    w: usize,
+    h: usize,
+    projection: &Projection,
+    alignment: Alignment,
+    params: &BiniParams,
+) -> (f64, relief_bini::BiniOutput) {
+    let column = p.column(w);
+    let r = render(&Surface::Step(p), w, h, projection);
+    let out = integrate(&r.normals, &r.mask, projection, params).unwrap();
+    let pieces = Grid::from_fn(w, h, |c, row| {
+        if c + 1 == column || c == column {
+            None
+        } else {
+            r.pieces.at(c, row)
+        }
+    });
+    let e = relative_rmse_ls(&out.depth, &r.depth, &pieces, alignment).unwrap();
+    (e, out)
+}
+
+#[test]
+fn step_pieces_come_back_within_1e3_of_their_range_at_1536x1152() {
+    // The step of the tests above, sampled 12x finer. BiNI's error there is
+    // one column of piece 1 joined to piece 0, about a pixel of bend against
+    // the piece's range, so it falls as the pixel shrinks (next tests); at
+    // 1536 x 1152 every piece is within 1e-3 in both projections, while equal
+    // weights still smear the pieces by more than 10 % of their range.
+    // The exact inner solve (the reference one would take minutes here): at
+    // 128 x 96 both solvers give the same step error (4.70e-3 / 4.74e-3).
+    // Measured: 3.9e-4 orthographic (22 iterations), 7.6e-4 perspective (95).
+    let (surface, _) = step();
+    let Surface::Step(p) = surface else {
+        unreachable!()
+    };
+    let (w, h) = (1536, 1152);
+    let exact = BiniParams {
+        solver: Solver::Exact,
+        ..BiniParams::default()
+    };
+    let poisson = BiniParams {
+        k: 0.0,
+        ..exact.clone()
+    };
+    for (projection, alignment) in [
+        (default_orthographic(), Alignment::Offset),
+        (default_perspective(w, h), Alignment::Scale),
+    ] {
+        let (bini, out) = step_pieces_error(p, w, h, &projection, alignment, &exact);
+        let (smooth, _) = step_pieces_error(p, w, h, &projection, alignment, &poisson);
+        println!(
+            "step {w}x{h} {}: bini {bini:.2e} ({} iterations), k = 0 {smooth:.2e}",
+            projection.name(),
+            out.info.iterations
+        );
+        assert!(
+            bini < 1e-3,
+            "step {w}x{h} {}: {bini:.2e}",
+            projection.name()
+        );
+        assert!(
+            smooth > 0.1,
+            "k = 0 should smear the step ({}): {smooth:.2e}",
+            projection.name()
+        );
+    }
+}
+
+#[test]
+fn the_cut_lands_one_column_inside_the_steeper_piece() {
+    // Why BiNI misplaces the cut: each equation is scaled by its pixel's n_z,
+    // so a steeper piece's equations weigh less (n_z squared). The first,
+    // Poisson-like solve puts the smear where it is cheapest, inside the
+    // steeper piece, and the reweighting then cuts there: one column inside
+    // it. With mirror slopes (equal n_z on both sides, no bump) the cut lands
+    // on the line and both pieces come back exact; swap which piece is
+    // steep and the cut moves to the other side.
+    let projection = default_orthographic();
+    let params = BiniParams::default();
+    let cut_after = |out: &relief_bini::BiniOutput, c: usize| {
+        (0..H)
+            .filter(|&row| out.weights_horizontal.at(c, row) < 1e-3)
+            .count()
+    };
+    let flat = Bump {
+        amplitude: 0.0,
+        ..StepParams::default().bump
+    };
+    // Slopes -2 and +2 along the line: the cut sits on it.
+    let mirror = StepParams {
+        height: 8.0,
+        tilt: [0.25, -2.0],
+        tilt_change: [0.0, 4.0],
+        bump: flat,
+        ..StepParams::default()
+    };
+    let column = mirror.column(W);
+    let (e, out) = step_pieces_error(mirror, W, H, &projection, Alignment::Offset, &params);
+    println!("mirror slopes: {e:.2e}");
+    assert!(e < 2e-4, "mirror slopes: {e:.2e}");
+    assert!(cut_after(&out, column - 1) * 10 >= H * 9);
+    // Piece 1 steep (slopes 0.1 and 4.1, the tests' step): the cut is one
+    // column right of the line (the test above), and piece 0 is bent.
+    // Piece 0 steep (4.1 and 0.1): one column left, and piece 1 is bent.
+    let (surface, _) = step();
+    let Surface::Step(p1) = surface else {
+        unreachable!()
+    };
+    let p0 = StepParams {
+        tilt: [0.25, 4.1],
+        tilt_change: [0.0, -4.0],
+        ..p1
+    };
+    for (p, c, bent) in [(p1, column, 0u32), (p0, column - 2, 1)] {
+        let r = render(&Surface::Step(p), W, H, &projection);
+        let out = integrate(&r.normals, &r.mask, &projection, &params).unwrap();
+        assert!(
+            cut_after(&out, c) * 10 >= H * 8,
+            "{:?}: cut after column {c} on {} of {H} rows",
+            p.tilt,
+            cut_after(&out, c)
+        );
+        let piece = |want: u32| {
+            Grid::from_fn(W, H, |col, row| {
+                (col + 1 != column && col != column && r.pieces.at(col, row) == Some(want))
+                    .then_some(0)
+            })
+        };
+        let bent_e =
+            relative_rmse_ls(&out.depth, &r.depth, &piece(bent), Alignment::Offset).unwrap();
+        let other_e =
+            relative_rmse_ls(&out.depth, &r.depth, &piece(1 - bent), Alignment::Offset).unwrap();
+        println!(
+            "tilt {:?}: piece {bent} {bent_e:.2e}, piece {} {other_e:.2e}",
+            p.tilt,
+            1 - bent
+        );
+        assert!(
+            bent_e > 2e-3 && other_e < 3e-4,
+            "{bent_e:.2e} / {other_e:.2e}"
+        );
+    }
 }
 
 #[test]
