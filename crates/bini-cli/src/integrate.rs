@@ -325,27 +325,40 @@ impl IntegrateArgs {
         .map_err(|e| self.explain(e))?;
         bar.finish_and_clear();
 
-        let t_mesh = Instant::now();
-        let mesh = self.mesh(&out, &inputs.projection);
-        let mesh_seconds = t_mesh.elapsed().as_secs_f64();
-
-        // Scores and file output are independent: run them side by side.
-        let (scored, written) = rayon::join(
+        // Mesh (then its files), scores and the other files are independent:
+        // all three run side by side. Each phase's seconds are its own; they
+        // overlap, and `total` is the wall time.
+        let files = staging.files(self.obj, self.gltf)?;
+        let (meshed, (scored, written)) = rayon::join(
             || {
                 let t = Instant::now();
-                let mut report = report::build(self, &inputs, &out, &mesh, &params);
-                report::add_metrics(&mut report, &inputs, &out);
-                (report, t.elapsed().as_secs_f64())
+                let mesh = self.mesh(&out, &inputs.projection);
+                let mesh_seconds = t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                let written = files.write_mesh(&mesh).map(|()| t.elapsed().as_secs_f64());
+                (mesh, mesh_seconds, written)
             },
             || {
-                let t = Instant::now();
-                staging
-                    .write_all(&inputs, &out, &mesh, self.obj, self.gltf)
-                    .map(|()| t.elapsed().as_secs_f64())
+                rayon::join(
+                    || {
+                        let t = Instant::now();
+                        let metrics = report::metrics(&inputs, &out);
+                        (metrics, t.elapsed().as_secs_f64())
+                    },
+                    || {
+                        let t = Instant::now();
+                        files
+                            .write_maps(&inputs, &out)
+                            .map(|()| t.elapsed().as_secs_f64())
+                    },
+                )
             },
         );
-        let (mut report, metrics_seconds) = scored;
-        let write_seconds = written?;
+        let (mesh, mesh_seconds, mesh_written) = meshed;
+        let (metrics, metrics_seconds) = scored;
+        let write_seconds = written? + mesh_written?;
+        let mut report = report::build(self, &inputs, &out, &mesh, &params);
+        report["metrics"] = metrics;
         report::set_seconds(
             &mut report,
             &out,

@@ -1,7 +1,7 @@
 //! The output folder contract of `bini integrate`, written all-or-nothing
 //! through [`relief_io::Staging`]: a failure leaves OUT as it was.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use relief_bini::BiniOutput;
@@ -46,39 +46,21 @@ impl Outputs {
         })
     }
 
-    /// Writes depth, mesh and pictures into the staging folder.
-    pub fn write_all(
-        &mut self,
-        inputs: &Inputs,
-        out: &BiniOutput,
-        mesh: &TriMesh,
-        obj: bool,
-        gltf: bool,
-    ) -> Result<()> {
+    /// Reserves the staged paths of the depth maps, mesh and pictures, so
+    /// that they can be written side by side.
+    pub fn files(&mut self, obj: bool, gltf: bool) -> Result<Files> {
         let s = &mut self.staging;
-        let depth = &out.depth;
-        relief_io::write_npy_f32(&s.path("depth.npy")?, depth)?;
-        relief_io::write_depth_exr(&s.path("depth.exr")?, depth)?;
-        relief_io::write_ply(&s.path("mesh.ply")?, mesh)?;
-        if obj {
-            relief_io::write_obj(&s.path(OBJ_FILE)?, mesh)?;
-        }
-        if gltf {
-            relief_io::write_glb(&s.path(GLB_FILE)?, mesh)?;
-        }
-        relief_io::write_weights_png(
-            &s.path("weights_horizontal.png")?,
-            &out.weights_horizontal,
-            &out.domain,
-        )?;
-        relief_io::write_weights_png(
-            &s.path("weights_vertical.png")?,
-            &out.weights_vertical,
-            &out.domain,
-        )?;
-        relief_io::write_normals_png(&s.path("normals.png")?, &inputs.normals, &inputs.mask)?;
-        relief_io::write_depth_png(&s.path("depth.png")?, depth)?;
-        Ok(())
+        Ok(Files {
+            depth_npy: s.path("depth.npy")?,
+            depth_exr: s.path("depth.exr")?,
+            depth_png: s.path("depth.png")?,
+            ply: s.path("mesh.ply")?,
+            obj: obj.then(|| s.path(OBJ_FILE)).transpose()?,
+            glb: gltf.then(|| s.path(GLB_FILE)).transpose()?,
+            weights_horizontal: s.path("weights_horizontal.png")?,
+            weights_vertical: s.path("weights_vertical.png")?,
+            normals: s.path("normals.png")?,
+        })
     }
 
     /// Writes the report into the staging folder.
@@ -93,6 +75,62 @@ impl Outputs {
     /// removed.
     pub fn commit(self) -> Result<()> {
         self.staging.commit(&[OBJ_FILE, GLB_FILE])?;
+        Ok(())
+    }
+}
+
+/// The staged paths of one run's files (all but the report).
+pub struct Files {
+    depth_npy: PathBuf,
+    depth_exr: PathBuf,
+    depth_png: PathBuf,
+    ply: PathBuf,
+    obj: Option<PathBuf>,
+    glb: Option<PathBuf>,
+    weights_horizontal: PathBuf,
+    weights_vertical: PathBuf,
+    normals: PathBuf,
+}
+
+impl Files {
+    /// Writes the depth maps and the pictures, in two groups side by side.
+    pub fn write_maps(&self, inputs: &Inputs, out: &BiniOutput) -> Result<()> {
+        let depth = &out.depth;
+        let (maps, pictures) = rayon::join(
+            || -> Result<()> {
+                relief_io::write_npy_f32(&self.depth_npy, depth)?;
+                relief_io::write_depth_exr(&self.depth_exr, depth)?;
+                relief_io::write_depth_png(&self.depth_png, depth)?;
+                Ok(())
+            },
+            || -> Result<()> {
+                let domain = &out.domain;
+                relief_io::write_weights_png(
+                    &self.weights_horizontal,
+                    &out.weights_horizontal,
+                    domain,
+                )?;
+                relief_io::write_weights_png(
+                    &self.weights_vertical,
+                    &out.weights_vertical,
+                    domain,
+                )?;
+                relief_io::write_normals_png(&self.normals, &inputs.normals, &inputs.mask)?;
+                Ok(())
+            },
+        );
+        maps.and(pictures)
+    }
+
+    /// Writes the mesh: PLY, and OBJ and glTF where asked for.
+    pub fn write_mesh(&self, mesh: &TriMesh) -> Result<()> {
+        relief_io::write_ply(&self.ply, mesh)?;
+        if let Some(p) = &self.obj {
+            relief_io::write_obj(p, mesh)?;
+        }
+        if let Some(p) = &self.glb {
+            relief_io::write_glb(p, mesh)?;
+        }
         Ok(())
     }
 }

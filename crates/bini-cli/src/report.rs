@@ -87,8 +87,8 @@ fn depth_json(s: &DepthErrorStats, alignment: &str, made_bini: Option<f64>) -> V
     })
 }
 
-/// Adds normal and depth errors.
-pub fn add_metrics(report: &mut Value, inputs: &Inputs, out: &BiniOutput) {
+/// Normal and depth errors: the report's `metrics`.
+pub fn metrics(inputs: &Inputs, out: &BiniOutput) -> Value {
     let surface = relief_metrics::surface_normals(&out.depth, &inputs.projection);
     let mut metrics = serde_json::Map::new();
     if let Some(s) = relief_metrics::angular_error(&surface, &inputs.normals, &out.domain) {
@@ -116,7 +116,7 @@ pub fn add_metrics(report: &mut Value, inputs: &Inputs, out: &BiniOutput) {
             metrics.insert("depth".into(), depth_json(&s, name, made_bini));
         }
     }
-    report["metrics"] = Value::Object(metrics);
+    Value::Object(metrics)
 }
 
 /// Fills `seconds`.
