@@ -9,8 +9,9 @@
 //! The reference mode claims to reproduce the upstream arithmetic, so the IRLS
 //! iteration count must be identical, the final energy equal to 1e-4 relative
 //! and the depth equal up to its free offset (orthographic) or scale
-//! (perspective). The exact solver is a different answer, but, solving each
-//! IRLS system exactly, it must not end at a higher energy than the reference.
+//! (perspective). The exact solver is a different answer; it ends at an
+//! energy no higher than the reference's on every object but three, where
+//! BiNI with exact inner solves itself ends higher (see `EXACT_ENDS_HIGHER`).
 
 mod common;
 
@@ -275,21 +276,38 @@ fn reference_mode_matches_upstream_plant() {
     assert_no_problems(check_object(plant, &recorded_made()));
 }
 
-/// The exact solver on the 8 DiLiGenT objects ends at an energy no higher
-/// than the reference mode's recorded final energy (1e-9 relative slack):
-/// solving each IRLS system exactly may change the trajectory, but it should
-/// not lose to the inexact inner solve.
+/// Objects on which BiNI with an exact inner solve ends above the reference's
+/// inexact one, with the exact mode's final energy. Not a solver error: an
+/// independent scipy BiNI with a direct sparse solve
+/// (`scripts/bini_exact_vs_reference.py`, 2026-12-18) ends at 2582.367673,
+/// 1083.903296 and 589.953906, and reproduces the recorded energies with
+/// Jacobi CG. Each IRLS step minimises the previous weights' quadratic, not the
+/// final energy, so two trajectories are not ordered.
+const EXACT_ENDS_HIGHER: [(&str, f64); 3] = [
+    ("Fig5_human", 2582.367673),
+    ("supp_limitation2", 1083.903296),
+    ("supp_limitation3", 589.953906),
+];
+
+/// The exact solver on every object but the plant (its own ignored test):
+/// the final energy is no higher than the reference's recorded one (1e-9
+/// relative slack), except on the three objects of [`EXACT_ENDS_HIGHER`],
+/// where it is the independent check's energy to 1e-6 relative and within
+/// 5e-4 relative of the reference's.
 #[test]
 fn exact_solver_energy_not_above_reference() {
     let t0 = Instant::now();
     let objects = objects();
-    let diligent: Vec<&Object> = objects
-        .iter()
-        .filter(|o| o.name.starts_with("Fig7_diligent/"))
-        .collect();
-    assert_eq!(diligent.len(), 8, "8 DiLiGenT objects");
+    let run: Vec<&Object> = objects.iter().filter(|o| o.name != PLANT).collect();
+    assert_eq!(
+        run.iter()
+            .filter(|o| o.name.starts_with("Fig7_diligent/"))
+            .count(),
+        8,
+        "8 DiLiGenT objects"
+    );
     let mut problems = Vec::new();
-    for o in diligent {
+    for o in run {
         let scratch = common::Scratch::new("exact");
         let report = stdout_json(&bini_ok(integrate_args(o, &scratch.join("out"), "exact")));
         assert_eq!(report["solver"], "exact", "{}: report.solver", o.name);
@@ -298,18 +316,28 @@ fn exact_solver_energy_not_above_reference() {
             .last()
             .expect("energy.npy is not empty");
         println!(
-            "{:<22} exact energy {energy:.4}, reference {reference:.4}, {} iterations",
+            "{:<22} exact energy {energy:.6}, reference {reference:.6}, {} iterations",
             o.name, report["iterations"]
         );
-        if energy.is_nan() || energy > reference * (1.0 + 1e-9) {
+        let known = EXACT_ENDS_HIGHER.iter().find(|(n, _)| *n == o.name);
+        let ok = match known {
+            None => energy <= reference * (1.0 + 1e-9),
+            Some(&(_, independent)) => {
+                ((energy - independent) / independent).abs() < 1e-6
+                    && ((energy - reference) / reference).abs() < 5e-4
+            }
+        };
+        if !ok || energy.is_nan() {
             problems.push(format!(
-                "{}: exact energy {energy} > reference {reference}",
-                o.name
+                "{}: exact energy {energy} vs reference {reference}{}",
+                o.name,
+                known.map_or(String::new(), |(_, e)| format!(" (independent exact {e})"))
             ));
         }
     }
     println!(
-        "exact solver, 8 DiLiGenT objects: {:.1} s",
+        "exact solver, {} objects: {:.1} s",
+        objects.len() - 1,
         t0.elapsed().as_secs_f64()
     );
     assert!(problems.is_empty(), "{}", problems.join("\n"));
