@@ -61,7 +61,7 @@ pub fn read_normal_map(
     frame: NormalFrame,
     flip: [bool; 3],
 ) -> Result<LoadedNormals, IoError> {
-    let (stored, alpha, bits, format) = match extension_lower(path).as_str() {
+    let (mut stored, alpha, bits, format) = match extension_lower(path).as_str() {
         "png" => {
             let ((n, a), b) = read_png_normals(path)?;
             (n, a, Some(b), NormalFileFormat::Png)
@@ -81,9 +81,12 @@ pub fn read_normal_map(
         }
     };
     let sign = flip.map(|f| if f { -1.0 } else { 1.0 });
-    let normals = stored.map(|v| frame.to_camera([v[0] * sign[0], v[1] * sign[1], v[2] * sign[2]]));
+    // In place: a second map of this size would cost a fresh allocation.
+    for v in stored.as_mut_slice() {
+        *v = frame.to_camera([v[0] * sign[0], v[1] * sign[1], v[2] * sign[2]]);
+    }
     Ok(LoadedNormals {
-        normals,
+        normals: stored,
         alpha,
         bits,
         source_frame: frame,

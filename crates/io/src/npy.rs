@@ -46,6 +46,9 @@ fn fortran_to_c(shape: &[usize], data: Vec<f64>) -> Vec<f64> {
     if shape.len() < 2 {
         return data;
     }
+    if shape.len() == 2 {
+        return transpose_2d(shape[0], shape[1], &data);
+    }
     let n = data.len();
     let mut out = vec![0.0; n];
     let mut index = vec![0usize; shape.len()];
@@ -64,6 +67,24 @@ fn fortran_to_c(shape: &[usize], data: Vec<f64>) -> Vec<f64> {
                 break;
             }
             index[k] = 0;
+        }
+    }
+    out
+}
+
+/// C order of a `rows x cols` array stored in Fortran order (column by
+/// column), in 32 x 32 blocks so that both sides stay in cache.
+fn transpose_2d(rows: usize, cols: usize, data: &[f64]) -> Vec<f64> {
+    const B: usize = 32;
+    let mut out = vec![0.0; rows * cols];
+    for r0 in (0..rows).step_by(B) {
+        for c0 in (0..cols).step_by(B) {
+            for c in c0..(c0 + B).min(cols) {
+                let column = &data[c * rows..(c + 1) * rows];
+                for r in r0..(r0 + B).min(rows) {
+                    out[r * cols + c] = column[r];
+                }
+            }
         }
     }
     out
@@ -161,6 +182,11 @@ fn read_float_array<R: Read>(
 
 /// Reads a float32/float64 array from the bytes of a `.npy` file.
 pub(crate) fn read_npy_bytes(bytes: &[u8], path: &Path) -> Result<FloatArray, IoError> {
+    read_npy_array(bytes, "array", path)
+}
+
+/// [`read_npy_bytes`], naming the array `what` in errors.
+fn read_npy_array(bytes: &[u8], what: &str, path: &Path) -> Result<FloatArray, IoError> {
     no_panic(
         || {
             let npy = NpyFile::new(bytes).map_err(|e| {
@@ -172,7 +198,7 @@ pub(crate) fn read_npy_bytes(bytes: &[u8], path: &Path) -> Result<FloatArray, Io
             read_float_array(
                 NpyFile::with_header(header, rest),
                 Some(available),
-                "array",
+                what,
                 path,
             )
         },
@@ -266,28 +292,29 @@ impl NpzReader {
         }
         let path = self.path.clone();
         let archive = &mut self.archive;
-        no_panic(
+        let corrupt = |e: &dyn std::fmt::Display| {
+            npy_error(
+                &path,
+                format!("NumPy archive array {name} is truncated or corrupt ({e})"),
+            )
+        };
+        // The whole entry in one read, then parsed from memory: npyz reads
+        // element by element, which through the inflating, checksumming
+        // entry reader cost several times the inflate itself.
+        let bytes = no_panic(
             || {
-                let npy = archive
-                    .by_name(name)
-                    .map_err(|e| {
-                        npy_error(
-                            &path,
-                            format!("NumPy archive array {name} is truncated or corrupt ({e})"),
-                        )
-                    })?
-                    .ok_or_else(|| {
-                        npy_error(&path, format!("NumPy archive array {name} is missing"))
-                    })?;
-                read_float_array(npy, None, &format!("array {name}"), &path).map(Some)
+                let file = npyz::npz::file_name_from_array_name(name);
+                let mut entry = archive
+                    .zip_archive()
+                    .by_name(&file)
+                    .map_err(|e| corrupt(&e))?;
+                let mut bytes = Vec::with_capacity(entry.size().min(1 << 32) as usize);
+                entry.read_to_end(&mut bytes).map_err(|e| corrupt(&e))?;
+                Ok(bytes)
             },
-            |msg| {
-                npy_error(
-                    &path,
-                    format!("NumPy archive array {name} is corrupt (decoder failed: {msg})"),
-                )
-            },
-        )
+            |msg| corrupt(&format!("decoder failed: {msg}")),
+        )?;
+        read_npy_array(&bytes, &format!("array {name}"), &path).map(Some)
     }
 }
 
@@ -434,6 +461,35 @@ pub fn write_npy_normals_in_frame(
 pub(crate) mod tests {
     use super::*;
     use crate::test_util::temp_dir;
+
+    #[test]
+    fn fortran_order_comes_back_in_c_order() {
+        // 70 x 45 (blocks of 32 with ragged edges): element (r, c) stored at
+        // c * 70 + r. The 2-D block transpose equals the general path, which
+        // [70, 45, 1] takes with the same memory layout.
+        let (rows, cols) = (70, 45);
+        let fortran: Vec<f64> = (0..rows * cols)
+            .map(|i| ((i % rows) * 1000 + i / rows) as f64)
+            .collect();
+        let c = fortran_to_c(&[rows, cols], fortran.clone());
+        for r in 0..rows {
+            for col in 0..cols {
+                assert_eq!(c[r * cols + col], (r * 1000 + col) as f64);
+            }
+        }
+        assert_eq!(fortran_to_c(&[rows, cols, 1], fortran), c);
+        // Through a file, as NumPy writes np.asfortranarray.
+        let dir = temp_dir("npy_fortran");
+        let path = dir.join("f.npy");
+        let data: Vec<u8> = [1.0f64, 4.0, 2.0, 5.0, 3.0, 6.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        std::fs::write(&path, npy_bytes("<f8", true, &[2, 3], &data)).unwrap();
+        let a = read_npy_bytes(&std::fs::read(&path).unwrap(), &path).unwrap();
+        assert_eq!(a.shape, vec![2, 3]);
+        assert_eq!(a.data, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    }
 
     /// Bytes of a `.npy` file with a given descr, order and shape and raw data.
     pub(crate) fn npy_bytes(descr: &str, fortran: bool, shape: &[usize], data: &[u8]) -> Vec<u8> {
