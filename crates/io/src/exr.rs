@@ -148,8 +148,12 @@ pub fn write_depth_exr(path: &Path, depth: &DepthMap) -> Result<(), IoError> {
     );
     let image = Image::from_layer(layer);
     write_atomic(path, |w| {
+        // One thread: the exr crate would build a thread pool of its own for
+        // every file (15 ms for a 512 x 612 map here), and callers write
+        // several files side by side anyway.
         image
             .write()
+            .non_parallel()
             .to_buffered(w)
             .map_err(|e| std::io::Error::other(format!("EXR encoder: {e}")))
     })
