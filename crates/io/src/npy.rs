@@ -308,7 +308,9 @@ impl NpzReader {
                     .zip_archive()
                     .by_name(&file)
                     .map_err(|e| corrupt(&e))?;
-                let mut bytes = Vec::with_capacity(entry.size().min(1 << 32) as usize);
+                // The capacity is only a hint: a corrupt size field cannot make it
+                // reserve more than 64 MiB up front.
+                let mut bytes = Vec::with_capacity(entry.size().min(1 << 26) as usize);
                 entry.read_to_end(&mut bytes).map_err(|e| corrupt(&e))?;
                 Ok(bytes)
             },
