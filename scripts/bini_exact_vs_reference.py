@@ -21,6 +21,7 @@ import sys
 import numpy as np
 import png  # pypng: reads 16-bit RGB PNGs as they are
 import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spl
 
 
@@ -66,6 +67,18 @@ def sigmoid(x, k):
     return 0.5 * (1.0 + np.tanh(0.5 * k * x))
 
 
+def direct_solve(system, rhs):
+    """Exact solve of the singular system (a free offset per connected part):
+    one pixel of each part is held at 0 and the rest solved with SuperLU."""
+    parts, label = csgraph.connected_components(system, directed=False)
+    pinned = np.zeros(system.shape[0], bool)
+    pinned[[np.flatnonzero(label == p)[0] for p in range(parts)]] = True
+    free = ~pinned
+    z = np.zeros(system.shape[0])
+    z[free] = spl.spsolve(system[free][:, free].tocsc(), rhs[free])
+    return z
+
+
 def bini(folder, exact, k=2.0, tol=1e-4, max_iter=150):
     normals, mask = load(folder)
     (up, down, right, left), rhs_rows = difference_rows(normals, mask)
@@ -81,7 +94,7 @@ def bini(folder, exact, k=2.0, tol=1e-4, max_iter=150):
         system = (a.T @ weights @ a).tocsr()
         rhs = a.T @ (weights @ rhs_rows)
         if exact:
-            z = spl.spsolve(system.tocsc(), rhs)
+            z = direct_solve(system, rhs)
         else:
             jacobi = sp.diags(1.0 / np.maximum(system.diagonal(), 1e-5))
             z, _ = spl.cg(system, rhs, x0=z, M=jacobi, rtol=1e-3, maxiter=5000)

@@ -299,6 +299,10 @@ fn exact_solver_energy_not_above_reference() {
     let t0 = Instant::now();
     let objects = objects();
     let run: Vec<&Object> = objects.iter().filter(|o| o.name != PLANT).collect();
+    assert_eq!(run.len(), 17, "17 objects besides the plant");
+    for (name, _) in EXACT_ENDS_HIGHER {
+        assert!(run.iter().any(|o| o.name == name), "{name} is missing");
+    }
     assert_eq!(
         run.iter()
             .filter(|o| o.name.starts_with("Fig7_diligent/"))
@@ -307,7 +311,7 @@ fn exact_solver_energy_not_above_reference() {
         "8 DiLiGenT objects"
     );
     let mut problems = Vec::new();
-    for o in run {
+    for &o in &run {
         let scratch = common::Scratch::new("exact");
         let report = stdout_json(&bini_ok(integrate_args(o, &scratch.join("out"), "exact")));
         assert_eq!(report["solver"], "exact", "{}: report.solver", o.name);
@@ -337,7 +341,7 @@ fn exact_solver_energy_not_above_reference() {
     }
     println!(
         "exact solver, {} objects: {:.1} s",
-        objects.len() - 1,
+        run.len(),
         t0.elapsed().as_secs_f64()
     );
     assert!(problems.is_empty(), "{}", problems.join("\n"));

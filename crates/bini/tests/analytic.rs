@@ -301,6 +301,12 @@ fn the_cut_lands_one_column_inside_the_steeper_piece() {
             .filter(|&row| out.weights_horizontal.at(c, row) < 1e-3)
             .count()
     };
+    // The edge after column c is kept (right weight well above 0) on most rows.
+    let kept_after = |out: &relief_bini::BiniOutput, c: usize| {
+        (0..H)
+            .filter(|&row| out.weights_horizontal.at(c, row) > 0.1)
+            .count()
+    };
     let flat = Bump {
         amplitude: 0.0,
         ..StepParams::default().bump
@@ -318,6 +324,8 @@ fn the_cut_lands_one_column_inside_the_steeper_piece() {
     println!("mirror slopes: {e:.2e}");
     assert!(e < 2e-4, "mirror slopes: {e:.2e}");
     assert!(cut_after(&out, column - 1) * 10 >= H * 9);
+    assert!(kept_after(&out, column - 2) * 10 >= H * 9);
+    assert!(kept_after(&out, column) * 10 >= H * 9);
     // Piece 1 steep (slopes 0.1 and 4.1, the tests' step): the cut is one
     // column right of the line (the test above), and piece 0 is bent.
     // Piece 0 steep (4.1 and 0.1): one column left, and piece 1 is bent.
@@ -338,6 +346,13 @@ fn the_cut_lands_one_column_inside_the_steeper_piece() {
             "{:?}: cut after column {c} on {} of {H} rows",
             p.tilt,
             cut_after(&out, c)
+        );
+        // Not both: the edge on the line itself stays joined.
+        assert!(
+            kept_after(&out, column - 1) * 10 >= H * 8,
+            "{:?}: the line's edge kept on {} of {H} rows",
+            p.tilt,
+            kept_after(&out, column - 1)
         );
         let piece = |want: u32| {
             Grid::from_fn(W, H, |col, row| {

@@ -182,15 +182,27 @@ fn read_float_array<R: Read>(
 
 /// Reads a float32/float64 array from the bytes of a `.npy` file.
 pub(crate) fn read_npy_bytes(bytes: &[u8], path: &Path) -> Result<FloatArray, IoError> {
-    read_npy_array(bytes, "array", path)
+    read_npy_array(bytes, None, path)
 }
 
-/// [`read_npy_bytes`], naming the array `what` in errors.
-fn read_npy_array(bytes: &[u8], what: &str, path: &Path) -> Result<FloatArray, IoError> {
+/// [`read_npy_bytes`]; `in_archive` names the array of a `.npz` archive whose
+/// bytes these are, for the errors.
+fn read_npy_array(
+    bytes: &[u8],
+    in_archive: Option<&str>,
+    path: &Path,
+) -> Result<FloatArray, IoError> {
+    let what = in_archive.map_or("array".to_string(), |name| format!("array {name}"));
     no_panic(
         || {
             let npy = NpyFile::new(bytes).map_err(|e| {
-                npy_error(path, format!("NumPy header is missing or corrupt ({e})"))
+                let problem = match in_archive {
+                    None => format!("NumPy header is missing or corrupt ({e})"),
+                    Some(name) => {
+                        format!("NumPy archive array {name} has a missing or corrupt header ({e})")
+                    }
+                };
+                npy_error(path, problem)
             })?;
             let header = npy.header().clone();
             let rest: &[u8] = npy.into_inner();
@@ -198,15 +210,18 @@ fn read_npy_array(bytes: &[u8], what: &str, path: &Path) -> Result<FloatArray, I
             read_float_array(
                 NpyFile::with_header(header, rest),
                 Some(available),
-                what,
+                &what,
                 path,
             )
         },
         |msg| {
-            npy_error(
-                path,
-                format!("NumPy file is corrupt (decoder failed: {msg})"),
-            )
+            let problem = match in_archive {
+                None => format!("NumPy file is corrupt (decoder failed: {msg})"),
+                Some(name) => {
+                    format!("NumPy archive array {name} is corrupt (decoder failed: {msg})")
+                }
+            };
+            npy_error(path, problem)
         },
     )
 }
@@ -316,7 +331,7 @@ impl NpzReader {
             },
             |msg| corrupt(&format!("decoder failed: {msg}")),
         )?;
-        read_npy_array(&bytes, &format!("array {name}"), &path).map(Some)
+        read_npy_array(&bytes, Some(name), &path).map(Some)
     }
 }
 
@@ -463,6 +478,42 @@ pub fn write_npy_normals_in_frame(
 pub(crate) mod tests {
     use super::*;
     use crate::test_util::temp_dir;
+
+    #[test]
+    fn damaged_npz_entries_are_errors_that_name_the_array() {
+        let dir = temp_dir("npz_damage");
+        // One data bit flipped: the entry is read to its end, so the zip
+        // checksum catches it.
+        let path = dir.join("flip.npz");
+        let values = vec![1.0, 2.0, 3.0, 4.0];
+        write_npz_f64(&path, &[("depth".into(), vec![2, 2], values)]).unwrap();
+        let mut bytes = std::fs::read(&path).unwrap();
+        let at = bytes
+            .windows(8)
+            .position(|w| w == 1.0f64.to_le_bytes())
+            .unwrap();
+        bytes[at] ^= 0x01;
+        std::fs::write(&path, &bytes).unwrap();
+        let e = crate::read_depth(&path).unwrap_err().to_string();
+        assert!(
+            e.starts_with("NumPy archive array depth is truncated or corrupt")
+                && e.contains("checksum"),
+            "{e}"
+        );
+        // An entry that is not a .npy file.
+        let path = dir.join("garbage.npz");
+        let mut zip = npyz::zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+        zip.start_file("depth.npy", npyz::zip::write::FileOptions::default())
+            .unwrap();
+        zip.write_all(b"not a NumPy array").unwrap();
+        std::fs::write(&path, zip.finish().unwrap().into_inner()).unwrap();
+        let e = crate::read_depth(&path).unwrap_err().to_string();
+        assert!(
+            e.starts_with("NumPy archive array depth has a missing or corrupt header"),
+            "{e}"
+        );
+        assert!(e.ends_with("garbage.npz"), "{e}");
+    }
 
     #[test]
     fn fortran_order_comes_back_in_c_order() {
