@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use relief_bini::{BiniOutput, BiniParams, DepthPrior, Solver};
+use relief_bini::{BiniOutput, BiniParams, DepthPrior};
 use relief_geom::{DepthMap, Mask, NormalFrame, NormalMap, Projection, TriMesh};
 
 use crate::outputs::Outputs;
@@ -41,7 +41,7 @@ pub enum MethodArg {
 pub enum SolverArg {
     /// The authors' inner solve (Jacobi PCG, warm start, rtol 1e-3): reproduces their results.
     Reference,
-    /// Each IRLS system solved to a relative residual of 1e-6 (CG preconditioned by algebraic multigrid).
+    /// Each IRLS system solved to a relative residual of 1e-6 (CG preconditioned by algebraic multigrid); IRLS runs until its energy stops falling over 10 steps.
     Exact,
 }
 
@@ -74,9 +74,12 @@ pub struct IntegrateArgs {
     /// Stop when the relative energy change is below this.
     #[arg(long, default_value_t = relief_bini::DEFAULT_TOL)]
     pub tol: f64,
-    /// Maximum IRLS iterations.
-    #[arg(long, default_value_t = relief_bini::DEFAULT_MAX_ITER)]
-    pub max_iter: usize,
+    /// Maximum IRLS iterations [default: 150 (reference solver), 300 (exact)].
+    #[arg(long)]
+    pub max_iter: Option<usize>,
+    /// Stop when the energy's relative change over this many IRLS steps is below that many times --tol [default: 1 (reference solver, the authors' rule), 10 (exact)].
+    #[arg(long)]
+    pub stop_window: Option<usize>,
     /// Inner solver.
     #[arg(long, value_enum, default_value_t = SolverArg::Reference)]
     pub solver: SolverArg,
@@ -244,17 +247,18 @@ impl IntegrateArgs {
     }
 
     pub fn params(&self) -> BiniParams {
+        let base = match self.solver {
+            SolverArg::Reference => BiniParams::default(),
+            SolverArg::Exact => BiniParams::exact(),
+        };
         BiniParams {
             k: self.k,
             tol: self.tol,
-            max_iter: self.max_iter,
-            solver: match self.solver {
-                SolverArg::Reference => Solver::Reference,
-                SolverArg::Exact => Solver::Exact,
-            },
+            max_iter: self.max_iter.unwrap_or(base.max_iter),
+            stop_window: self.stop_window.unwrap_or(base.stop_window),
             min_facing_cos: self.min_facing_cos,
             threads: self.threads,
-            ..BiniParams::default()
+            ..base
         }
     }
 

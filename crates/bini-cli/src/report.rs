@@ -34,6 +34,7 @@ pub fn build(
         "k": params.k,
         "tol": params.tol,
         "max_iter": params.max_iter,
+        "stop_window": params.stop_window,
         "method": format!("{:?}", args.method).to_lowercase(),
         "solver": info.solver.name(),
         "iterations": info.iterations,

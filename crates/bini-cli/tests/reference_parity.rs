@@ -10,8 +10,8 @@
 //! iteration count must be identical, the final energy equal to 1e-4 relative
 //! and the depth equal up to its free offset (orthographic) or scale
 //! (perspective). The exact solver is a different answer; it ends at an
-//! energy no higher than the reference's on every object but three, where
-//! BiNI with exact inner solves itself ends higher (see `EXACT_ENDS_HIGHER`).
+//! energy no higher than the reference's on every object (under upstream's
+//! one-step stop rule it would not on three: `ONE_STEP_RULE_ENDS_HIGHER`).
 
 mod common;
 
@@ -276,33 +276,30 @@ fn reference_mode_matches_upstream_plant() {
     assert_no_problems(check_object(plant, &recorded_made()));
 }
 
-/// Objects on which BiNI with an exact inner solve ends above the reference's
-/// inexact one, with the exact mode's final energy. Not a solver error: an
-/// independent scipy BiNI with a direct sparse solve
-/// (`scripts/bini_exact_vs_reference.py`, 2026-12-18) ends at 2582.367673,
-/// 1083.903296 and 589.953906, and reproduces the recorded energies with
-/// Jacobi CG. Each IRLS step minimises the previous weights' quadratic, not the
-/// final energy, so two trajectories are not ordered.
-const EXACT_ENDS_HIGHER: [(&str, f64); 3] = [
+/// Objects on which exact inner solves under upstream's one-step stop rule
+/// (`--stop-window 1 --max-iter 150`) end above the reference's inexact ones,
+/// with the energy an independent scipy BiNI with a direct sparse solve ends
+/// at (`scripts/bini_exact_vs_reference.py`, 2026-12-18; it reproduces the
+/// recorded energies with Jacobi CG). Each IRLS step minimises the previous
+/// weights' quadratic, not the final energy, so two trajectories are not
+/// ordered, and the one-step rule stops on a stall (supp_limitation2, step 3)
+/// or at the cap (supp_limitation3). The exact mode's own rule
+/// ([`relief_bini::EXACT_STOP_WINDOW`]) runs on past both.
+const ONE_STEP_RULE_ENDS_HIGHER: [(&str, f64); 3] = [
     ("Fig5_human", 2582.367673),
     ("supp_limitation2", 1083.903296),
     ("supp_limitation3", 589.953906),
 ];
 
-/// The exact solver on every object but the plant (its own ignored test):
-/// the final energy is no higher than the reference's recorded one (1e-9
-/// relative slack), except on the three objects of [`EXACT_ENDS_HIGHER`],
-/// where it is the independent check's energy to 1e-6 relative and within
-/// 5e-4 relative of the reference's.
+/// The exact mode (its defaults) on every object but the plant (run by the
+/// benchmark): the final energy is no higher than the reference's recorded
+/// one (1e-9 relative slack) on all 17.
 #[test]
 fn exact_solver_energy_not_above_reference() {
     let t0 = Instant::now();
     let objects = objects();
     let run: Vec<&Object> = objects.iter().filter(|o| o.name != PLANT).collect();
     assert_eq!(run.len(), 17, "17 objects besides the plant");
-    for (name, _) in EXACT_ENDS_HIGHER {
-        assert!(run.iter().any(|o| o.name == name), "{name} is missing");
-    }
     assert_eq!(
         run.iter()
             .filter(|o| o.name.starts_with("Fig7_diligent/"))
@@ -315,27 +312,22 @@ fn exact_solver_energy_not_above_reference() {
         let scratch = common::Scratch::new("exact");
         let report = stdout_json(&bini_ok(integrate_args(o, &scratch.join("out"), "exact")));
         assert_eq!(report["solver"], "exact", "{}: report.solver", o.name);
+        assert_eq!(
+            report["stop_window"],
+            relief_bini::EXACT_STOP_WINDOW,
+            "{}: report.stop_window",
+            o.name
+        );
         let energy = report["energy"].as_f64().expect("report.energy");
-        let reference = *read_npy_f64_1d(&o.reference("energy.npy"))
-            .last()
-            .expect("energy.npy is not empty");
+        let reference = recorded_energy(o);
         println!(
             "{:<22} exact energy {energy:.6}, reference {reference:.6}, {} iterations",
             o.name, report["iterations"]
         );
-        let known = EXACT_ENDS_HIGHER.iter().find(|(n, _)| *n == o.name);
-        let ok = match known {
-            None => energy <= reference * (1.0 + 1e-9),
-            Some(&(_, independent)) => {
-                ((energy - independent) / independent).abs() < 1e-6
-                    && ((energy - reference) / reference).abs() < 5e-4
-            }
-        };
-        if !ok || energy.is_nan() {
+        if energy.is_nan() || energy > reference * (1.0 + 1e-9) {
             problems.push(format!(
-                "{}: exact energy {energy} vs reference {reference}{}",
-                o.name,
-                known.map_or(String::new(), |(_, e)| format!(" (independent exact {e})"))
+                "{}: exact energy {energy} vs reference {reference}",
+                o.name
             ));
         }
     }
@@ -345,4 +337,42 @@ fn exact_solver_energy_not_above_reference() {
         t0.elapsed().as_secs_f64()
     );
     assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+/// Exact inner solves under upstream's stop rule end where the independent
+/// direct solve ends (1e-6 relative), above the reference, on the three
+/// objects of [`ONE_STEP_RULE_ENDS_HIGHER`].
+#[test]
+fn exact_steps_under_the_one_step_rule_match_an_independent_direct_solve() {
+    let objects = objects();
+    let mut problems = Vec::new();
+    for (name, independent) in ONE_STEP_RULE_ENDS_HIGHER {
+        let o = objects
+            .iter()
+            .find(|o| o.name == name)
+            .unwrap_or_else(|| panic!("{name} is missing"));
+        let scratch = common::Scratch::new("exact1");
+        let mut args = integrate_args(o, &scratch.join("out"), "exact");
+        args.extend(["--stop-window", "1", "--max-iter", "150"].map(PathBuf::from));
+        let report = stdout_json(&bini_ok(args));
+        let energy = report["energy"].as_f64().expect("report.energy");
+        let reference = recorded_energy(o);
+        println!(
+            "{name:<22} exact steps, one-step rule: energy {energy:.6} ({} iterations), independent {independent:.6}, reference {reference:.6}",
+            report["iterations"]
+        );
+        if !(((energy - independent) / independent).abs() < 1e-6 && energy > reference) {
+            problems.push(format!(
+                "{name}: energy {energy}, independent direct solve {independent}, reference {reference}"
+            ));
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+/// The reference's final recorded energy.
+fn recorded_energy(o: &Object) -> f64 {
+    *read_npy_f64_1d(&o.reference("energy.npy"))
+        .last()
+        .expect("energy.npy is not empty")
 }

@@ -16,8 +16,9 @@
 //! Gauss-Seidel; the coarsest is solved by a dense semi-definite Cholesky. The
 //! W-cycle is therefore symmetric and serves as a CG preconditioner.
 
+use crate::par::{self, Raw};
 use crate::problem::{Problem, Segment, NONE};
-use crate::stencil::Stencil;
+use crate::stencil::{self, Chunk, Stencil};
 
 /// Relative strength below which a coupling is ignored by aggregation.
 const STRENGTH: f64 = 0.25;
@@ -43,9 +44,12 @@ const DIAG_FLOOR: f64 = 1e-10;
 const W_LEVELS: usize = usize::MAX;
 
 /// A coarse level: symmetric CSR without the diagonal, plus the diagonal.
+/// Each row holds its lower entries (column < row) first, then its upper ones:
+/// `ptr[i]..mid[i]` and `mid[i]..ptr[i + 1]`.
 struct Csr {
     n: usize,
     ptr: Vec<usize>,
+    mid: Vec<usize>,
     col: Vec<u32>,
     val: Vec<f64>,
     diag: Vec<f64>,
@@ -60,6 +64,12 @@ struct Csr {
 }
 
 pub(crate) struct Amg {
+    /// Fixed chunks of the fine level's passes (see [`crate::par`]).
+    chunks: Vec<Chunk>,
+    /// Run the fine level's passes on rayon's pool.
+    parallel: bool,
+    /// Fine-level residuals of the red unknowns, before restriction.
+    red_residual: Vec<f64>,
     colour: Vec<u8>,
     fine_inv_diag: Vec<f64>,
     /// Aggregate (0-based, level 1) of each fine unknown (guarded index).
@@ -73,7 +83,7 @@ pub(crate) struct Amg {
 }
 
 impl Amg {
-    pub fn new(p: &Problem, width: usize) -> Self {
+    pub fn new(p: &Problem, width: usize, parallel: bool) -> Self {
         let colour = p
             .segments
             .iter()
@@ -84,6 +94,9 @@ impl Amg {
             .collect();
         let n = p.n;
         Self {
+            chunks: stencil::make_chunks(&p.segments),
+            parallel,
+            red_residual: vec![0.0; n + 2],
             colour,
             fine_inv_diag: vec![0.0; n + 2],
             fine_agg: vec![UNSET; n + 2],
@@ -178,36 +191,78 @@ impl Amg {
     /// residuals are zero, so only red residuals are restricted; the backward
     /// sweep (black, then red) overwrites every black value before reading
     /// it, so the coarse correction is added to red unknowns only. Both are
-    /// exact rewrites of the plain cycle, not approximations.
-    pub fn apply(&mut self, p: &Problem, a: &Stencil, r: &[f64], z: &mut [f64]) {
+    /// exact rewrites of the plain cycle, not approximations. The fine-level
+    /// passes run over fixed chunks ([`crate::par`]); the coarse levels run on
+    /// the calling thread. Returns `r'z`.
+    pub fn apply(&mut self, p: &Problem, a: &Stencil, r: &[f64], z: &mut [f64]) -> f64 {
         let n = p.n;
         if self.coarse.is_empty() {
             self.dense.solve(&r[1..=n], &mut z[1..=n]);
-            return;
+            return (1..=n).map(|i| r[i] * z[i]).sum();
         }
         let (segs, colour, inv) = (&p.segments, &self.colour, &self.fine_inv_diag);
+        let (chunks, parallel) = (&self.chunks, self.parallel);
+        assert!(r.len() == n + 2 && z.len() == n + 2 && inv.len() == n + 2);
+        let zs = Raw::new(z);
         // Forward sweep from zero: red = D^-1 b (its neighbours are zero), then black.
-        for (s, &c0) in segs.iter().zip(colour) {
-            let first = usize::from(c0 != 0);
-            for i in (s.start as usize + first..s.end as usize).step_by(2) {
-                z[i] = r[i] * inv[i];
+        par::each(chunks, parallel, |c| {
+            for (s, &c0) in segs[c.segments.0..c.segments.1]
+                .iter()
+                .zip(&colour[c.segments.0..c.segments.1])
+            {
+                let first = usize::from(c0 != 0);
+                for i in (s.start as usize + first..s.end as usize).step_by(2) {
+                    // SAFETY: i <= n lies in this chunk, which alone touches it.
+                    unsafe { zs.set(i, r[i] * inv[i]) };
+                }
             }
-        }
-        half_sweep(segs, colour, 1, a, inv, r, z);
-        let c = &mut self.coarse[0];
-        c.b.fill(0.0);
-        red_residual_restrict(segs, colour, a, r, z, &self.fine_agg, &mut c.b);
-        solve_coarse(&mut self.coarse, &self.dense, 0, self.scale);
-        let e = &self.coarse[0].x;
+        });
+        half_sweep(chunks, parallel, segs, colour, 1, a, inv, r, zs);
+        let res = Raw::new(&mut self.red_residual);
+        par::each(chunks, parallel, |c| {
+            red_residual(
+                &segs[c.segments.0..c.segments.1],
+                &colour[c.segments.0..c.segments.1],
+                a,
+                r,
+                zs,
+                res,
+            )
+        });
+        let cb = &mut self.coarse[0].b;
+        cb.fill(0.0);
         let agg = &self.fine_agg;
         for (s, &c0) in segs.iter().zip(colour) {
             let first = usize::from(c0 != 0);
             for i in (s.start as usize + first..s.end as usize).step_by(2) {
-                z[i] += self.scale * e[agg[i] as usize];
+                cb[agg[i] as usize] += self.red_residual[i];
             }
         }
-        half_sweep(segs, colour, 1, a, inv, r, z);
-        half_sweep(segs, colour, 0, a, inv, r, z);
+        solve_coarse(&mut self.coarse, &self.dense, 0, self.scale);
+        let (e, scale) = (&self.coarse[0].x, self.scale);
+        par::each(chunks, parallel, |c| {
+            for (s, &c0) in segs[c.segments.0..c.segments.1]
+                .iter()
+                .zip(&colour[c.segments.0..c.segments.1])
+            {
+                let first = usize::from(c0 != 0);
+                for i in (s.start as usize + first..s.end as usize).step_by(2) {
+                    // SAFETY: i lies in this chunk, which alone touches it.
+                    unsafe { zs.set(i, zs.get(i) + scale * e[agg[i] as usize]) };
+                }
+            }
+        });
+        half_sweep(chunks, parallel, segs, colour, 1, a, inv, r, zs);
+        half_sweep(chunks, parallel, segs, colour, 0, a, inv, r, zs);
+        par::sum(chunks, parallel, |c| {
+            // SAFETY: z is only read during this pass.
+            let zc = &unsafe { zs.all() }[c.pixels.0..c.pixels.1];
+            r[c.pixels.0..c.pixels.1]
+                .iter()
+                .zip(zc.iter())
+                .map(|(ri, zi)| ri * zi)
+                .sum()
+        })
     }
 }
 
@@ -216,6 +271,7 @@ impl Csr {
         Self {
             n: 0,
             ptr: Vec::new(),
+            mid: Vec::new(),
             col: Vec::new(),
             val: Vec::new(),
             diag: Vec::new(),
@@ -236,14 +292,87 @@ impl Csr {
         }
     }
 
-    /// `r = b - A x`.
-    fn residual(&mut self) {
-        for i in 0..self.n {
-            let mut v = self.b[i] - self.diag[i] * self.x[i];
-            for k in self.ptr[i]..self.ptr[i + 1] {
-                v -= self.val[k] * self.x[self.col[k] as usize];
+    /// A forward Gauss-Seidel sweep from `x = 0`, then `r = b - A x`, in one
+    /// pass over the lower entries only: from zero, row `i`'s sweep reads only
+    /// its lower entries, and its residual then lacks only the upper part,
+    /// `sum_(j > i) a_ij x_j`, which rows `j > i` scatter into it through their
+    /// (symmetric) lower entries once `x_j` is known.
+    fn forward_from_zero_and_residual(&mut self) {
+        let n = self.n;
+        let (ptr, mid, col, val, b, inv, diag) = (
+            &self.ptr,
+            &self.mid,
+            &self.col,
+            &self.val,
+            &self.b,
+            &self.inv_diag,
+            &self.diag,
+        );
+        let (x, r) = (&mut self.x, &mut self.r);
+        assert!(ptr.len() == n + 1 && mid.len() == n && b.len() == n && inv.len() == n);
+        assert!(x.len() == n && r.len() == n && diag.len() == n);
+        assert!(col.len() == val.len() && ptr[n] == col.len());
+        assert!(col.iter().all(|&c| (c as usize) < n));
+        assert!((0..n).all(|i| ptr[i] <= mid[i] && mid[i] <= ptr[i + 1]));
+        for i in 0..n {
+            // SAFETY: i < n, the row's lower range lies within col/val and
+            // every column index is < n (all asserted above).
+            unsafe {
+                let (k0, k1) = (*ptr.get_unchecked(i), *mid.get_unchecked(i));
+                let mut v = *b.get_unchecked(i);
+                for k in k0..k1 {
+                    v -= *val.get_unchecked(k) * *x.get_unchecked(*col.get_unchecked(k) as usize);
+                }
+                let xi = v * *inv.get_unchecked(i);
+                *x.get_unchecked_mut(i) = xi;
+                *r.get_unchecked_mut(i) = v - *diag.get_unchecked(i) * xi;
+                for k in k0..k1 {
+                    *r.get_unchecked_mut(*col.get_unchecked(k) as usize) -=
+                        *val.get_unchecked(k) * xi;
+                }
             }
-            self.r[i] = v;
+        }
+    }
+
+    /// A backward Gauss-Seidel sweep, then `r = b - A x`, in one pass: row
+    /// `i`'s residual is its sweep's numerator minus `d_i x_i`, less the
+    /// change `delta_j` of its lower neighbours, which rows `j < i` (swept
+    /// after it) scatter into it through their upper entries.
+    fn backward_and_residual(&mut self) {
+        let n = self.n;
+        let (ptr, mid, col, val, b, inv, diag) = (
+            &self.ptr,
+            &self.mid,
+            &self.col,
+            &self.val,
+            &self.b,
+            &self.inv_diag,
+            &self.diag,
+        );
+        let (x, r) = (&mut self.x, &mut self.r);
+        assert!(ptr.len() == n + 1 && mid.len() == n && b.len() == n && inv.len() == n);
+        assert!(x.len() == n && r.len() == n && diag.len() == n);
+        assert!(col.len() == val.len() && ptr[n] == col.len());
+        assert!(col.iter().all(|&c| (c as usize) < n));
+        assert!((0..n).all(|i| ptr[i] <= mid[i] && mid[i] <= ptr[i + 1]));
+        for i in (0..n).rev() {
+            // SAFETY: i < n, the row's ranges lie within col/val and every
+            // column index is < n (all asserted above).
+            unsafe {
+                let (k0, k1) = (*ptr.get_unchecked(i), *ptr.get_unchecked(i + 1));
+                let mut v = *b.get_unchecked(i);
+                for k in k0..k1 {
+                    v -= *val.get_unchecked(k) * *x.get_unchecked(*col.get_unchecked(k) as usize);
+                }
+                let xi = v * *inv.get_unchecked(i);
+                let delta = xi - *x.get_unchecked(i);
+                *x.get_unchecked_mut(i) = xi;
+                *r.get_unchecked_mut(i) = v - *diag.get_unchecked(i) * xi;
+                for k in *mid.get_unchecked(i)..k1 {
+                    *r.get_unchecked_mut(*col.get_unchecked(k) as usize) -=
+                        *val.get_unchecked(k) * delta;
+                }
+            }
         }
     }
 
@@ -286,14 +415,14 @@ impl Csr {
 /// Cycles on `levels[0..]` from zero: two (the second on the residual of the
 /// first, a W-cycle) on the first [`W_LEVELS`] coarse levels, one below.
 fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64) {
-    cycle(levels, dense, depth, scale);
-    if depth < W_LEVELS && levels.len() > 1 {
+    let w = depth < W_LEVELS && levels.len() > 1;
+    cycle(levels, dense, depth, scale, w);
+    if w {
         let head = &mut levels[0];
         head.saved.copy_from_slice(&head.x);
         head.saved_b.copy_from_slice(&head.b);
-        head.residual();
         std::mem::swap(&mut head.b, &mut head.r);
-        cycle(levels, dense, depth, scale);
+        cycle(levels, dense, depth, scale, false);
         let head = &mut levels[0];
         for i in 0..head.n {
             head.x[i] += head.saved[i];
@@ -303,16 +432,15 @@ fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, sca
 }
 
 /// One cycle on coarse levels `levels[0..]` (coarser ones through `solve_coarse`),
-/// from zero, right-hand side in `levels[0].b`.
-fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64) {
+/// from zero, right-hand side in `levels[0].b`; with `residual`, also leaves
+/// `b - A x` in `levels[0].r`.
+fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64, residual: bool) {
     let (head, tail) = levels.split_first_mut().expect("a level");
     if tail.is_empty() {
         dense.solve(&head.b, &mut head.x);
         return;
     }
-    head.x.fill(0.0);
-    head.gauss_seidel(false);
-    head.residual();
+    head.forward_from_zero_and_residual();
     let next = &mut tail[0];
     next.b.fill(0.0);
     for i in 0..head.n {
@@ -323,7 +451,11 @@ fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64
     for i in 0..head.n {
         head.x[i] += scale * next.x[head.agg[i] as usize];
     }
-    head.gauss_seidel(true);
+    if residual {
+        head.backward_and_residual();
+    } else {
+        head.gauss_seidel(true);
+    }
 }
 
 /// Greedy aggregation along strong couplings; returns the aggregate of each
@@ -394,6 +526,7 @@ fn galerkin(
 ) -> Csr {
     let Csr {
         mut ptr,
+        mut mid,
         mut col,
         mut val,
         diag: mut cdiag,
@@ -406,6 +539,7 @@ fn galerkin(
         ..
     } = reuse.unwrap_or_else(Csr::empty);
     ptr.clear();
+    mid.clear();
     col.clear();
     val.clear();
     cdiag.clear();
@@ -448,7 +582,18 @@ fn galerkin(
                 }
             });
         }
-        ptr.push(col.len());
+        // Lower entries first (a stable partition keeps the sums' order).
+        let row_end = col.len();
+        let mut lo = row_start;
+        for k in row_start..row_end {
+            if (col[k] as usize) < big {
+                col[lo..=k].rotate_right(1);
+                val[lo..=k].rotate_right(1);
+                lo += 1;
+            }
+        }
+        mid.push(lo);
+        ptr.push(row_end);
     }
     let floor = DIAG_FLOOR * cdiag.iter().fold(0.0f64, |m, &d| m.max(d));
     inv_diag.clear();
@@ -460,6 +605,7 @@ fn galerkin(
     Csr {
         n: nc,
         ptr,
+        mid,
         col,
         val,
         diag: cdiag,
@@ -475,50 +621,60 @@ fn galerkin(
 
 /// One half-sweep of red-black Gauss-Seidel on the fine stencil: every
 /// unknown of colour `c` ((col + row) % 2) is solved for from its neighbours,
-/// which all have the other colour.
+/// which all have the other colour (so the chunks are independent).
+#[allow(clippy::too_many_arguments)]
 fn half_sweep(
+    chunks: &[Chunk],
+    parallel: bool,
     segs: &[Segment],
     colour: &[u8],
     c: u8,
     a: &Stencil,
     inv_diag: &[f64],
     b: &[f64],
-    x: &mut [f64],
+    x: Raw,
 ) {
-    for (s, &c0) in segs.iter().zip(colour) {
-        let first = usize::from(c0 != c);
-        match (s.up_offset, s.down_offset) {
-            (0, 0) => gs_run::<false, false>(s, first, a, inv_diag, b, x),
-            (_, 0) => gs_run::<true, false>(s, first, a, inv_diag, b, x),
-            (0, _) => gs_run::<false, true>(s, first, a, inv_diag, b, x),
-            _ => gs_run::<true, true>(s, first, a, inv_diag, b, x),
+    par::each(chunks, parallel, |ch| {
+        for (s, &c0) in segs[ch.segments.0..ch.segments.1]
+            .iter()
+            .zip(&colour[ch.segments.0..ch.segments.1])
+        {
+            let first = usize::from(c0 != c);
+            match (s.up_offset, s.down_offset) {
+                (0, 0) => gs_run::<false, false>(s, first, a, inv_diag, b, x),
+                (_, 0) => gs_run::<true, false>(s, first, a, inv_diag, b, x),
+                (0, _) => gs_run::<false, true>(s, first, a, inv_diag, b, x),
+                _ => gs_run::<true, true>(s, first, a, inv_diag, b, x),
+            }
         }
-    }
+    });
 }
 
-/// Adds the residual `b - A x` of every red unknown to its aggregate's entry
-/// of `coarse_b`.
-fn red_residual_restrict(
-    segs: &[Segment],
-    colour: &[u8],
-    a: &Stencil,
-    b: &[f64],
-    x: &[f64],
-    agg: &[u32],
-    coarse_b: &mut [f64],
-) {
+/// The residual `b - A x` of every red unknown of `segs`, into `res`
+/// (read-only `x` during the pass; each chunk writes its own red entries).
+fn red_residual(segs: &[Segment], colour: &[u8], a: &Stencil, b: &[f64], x: Raw, res: Raw) {
     for (s, &c0) in segs.iter().zip(colour) {
         let first = usize::from(c0 != 0);
         let (ou, od) = (s.up_offset as usize, s.down_offset as usize);
-        for i in (s.start as usize + first..s.end as usize).step_by(2) {
-            let mut v = b[i] - a.diag[i] * x[i] - a.right[i] * x[i + 1] - a.right[i - 1] * x[i - 1];
-            if od != 0 {
-                v -= a.down[i] * x[i + od];
+        let (lo, hi) = (s.start as usize, s.end as usize);
+        assert!(lo >= 1 && hi < x.len() && hi - 1 + od < x.len() && lo >= ou);
+        assert!(hi <= a.diag.len() && hi <= b.len() && hi <= res.len());
+        for i in (lo + first..hi).step_by(2) {
+            // SAFETY: indices in bounds (asserted); x is not written during
+            // this pass and res[i] belongs to this chunk.
+            unsafe {
+                let mut v = b[i]
+                    - a.diag[i] * x.get(i)
+                    - a.right[i] * x.get(i + 1)
+                    - a.right[i - 1] * x.get(i - 1);
+                if od != 0 {
+                    v -= a.down[i] * x.get(i + od);
+                }
+                if ou != 0 {
+                    v -= a.down[i - ou] * x.get(i - ou);
+                }
+                res.set(i, v);
             }
-            if ou != 0 {
-                v -= a.down[i - ou] * x[i - ou];
-            }
-            coarse_b[agg[i] as usize] += v;
         }
     }
 }
@@ -530,7 +686,7 @@ fn gs_run<const UP: bool, const DOWN: bool>(
     a: &Stencil,
     inv_diag: &[f64],
     b: &[f64],
-    x: &mut [f64],
+    x: Raw,
 ) {
     let (lo, hi) = (s.start as usize, s.end as usize);
     let (ou, od) = (s.up_offset as usize, s.down_offset as usize);
@@ -538,18 +694,20 @@ fn gs_run<const UP: bool, const DOWN: bool>(
     assert!(lo >= 1 && hi < x.len() && (!DOWN || hi - 1 + od < x.len()) && (!UP || lo >= ou));
     assert!(hi <= a.diag.len() && hi <= inv_diag.len() && hi <= b.len());
     for i in (lo + first..hi).step_by(2) {
-        // SAFETY: lo - 1 ..= hi and the offset neighbours are in bounds (asserted).
+        // SAFETY: lo - 1 ..= hi and the offset neighbours are in bounds
+        // (asserted); in a half-sweep only this chunk writes i, and the
+        // neighbours read have the other colour, which nobody writes.
         unsafe {
             let mut v = *b.get_unchecked(i)
-                - *a.right.get_unchecked(i) * *x.get_unchecked(i + 1)
-                - *a.right.get_unchecked(i - 1) * *x.get_unchecked(i - 1);
+                - *a.right.get_unchecked(i) * x.get(i + 1)
+                - *a.right.get_unchecked(i - 1) * x.get(i - 1);
             if DOWN {
-                v -= *a.down.get_unchecked(i) * *x.get_unchecked(i + od);
+                v -= *a.down.get_unchecked(i) * x.get(i + od);
             }
             if UP {
-                v -= *a.down.get_unchecked(i - ou) * *x.get_unchecked(i - ou);
+                v -= *a.down.get_unchecked(i - ou) * x.get(i - ou);
             }
-            *x.get_unchecked_mut(i) = v * *inv_diag.get_unchecked(i);
+            x.set(i, v * *inv_diag.get_unchecked(i));
         }
     }
 }

@@ -8,14 +8,16 @@
 //! weights cut the grid at discontinuities (80+ iterations per solve on
 //! Fig5_plant); aggregation along strong couplings with a full W-cycle keeps
 //! it at about 15 (Fig5_plant: 2027 CG iterations over 134 IRLS steps, 51 s
-//! in all). A supernodal Cholesky (faer) costs about 0.7 s numeric per IRLS
-//! step at Fig5_plant's size, more than a whole AMG-CG solve (~0.35 s).
+//! in all, when measured). A supernodal Cholesky (faer) costs about 0.7 s
+//! numeric per IRLS step at Fig5_plant's size, more than a whole AMG-CG solve
+//! (~0.35 s then; ~0.28 s since the coarse sweeps read half the matrix and
+//! the fine level and the CG run on two threads).
 
 use crate::amg::Amg;
+use crate::par::{self, Raw};
 use crate::pcg::{self, CgInfo, CgWork};
 use crate::problem::Problem;
-use crate::stencil;
-use crate::stencil::Stencil;
+use crate::stencil::{self, Chunk, Stencil};
 
 /// Relative residual `||b - A x|| / ||b||` at which the exact solve stops.
 pub(crate) const EXACT_TOL: f64 = 1e-6;
@@ -25,6 +27,9 @@ const MG_MAX_ITER: usize = 400;
 
 pub(crate) struct ExactSolver {
     mg: Amg,
+    /// Fixed chunks of the CG passes (see [`crate::par`]).
+    chunks: Vec<Chunk>,
+    parallel: bool,
     r: Vec<f64>,
     z: Vec<f64>,
     p: Vec<f64>,
@@ -32,10 +37,14 @@ pub(crate) struct ExactSolver {
 }
 
 impl ExactSolver {
-    pub fn new(p: &Problem, width: usize) -> Self {
+    /// `parallel`: run the passes over the unknowns on rayon's pool (the
+    /// results do not depend on it).
+    pub fn new(p: &Problem, width: usize, parallel: bool) -> Self {
         let n = p.n;
         Self {
-            mg: Amg::new(p, width),
+            mg: Amg::new(p, width, parallel),
+            chunks: stencil::make_chunks(&p.segments),
+            parallel,
             r: vec![0.0; n + 2],
             z: vec![0.0; n + 2],
             p: vec![0.0; n + 2],
@@ -53,6 +62,7 @@ impl ExactSolver {
     ) -> CgInfo {
         let n = problem.n;
         let segs = &problem.segments;
+        assert!(rhs.len() == n + 2 && x.len() == n + 2);
         let b_norm = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
         if b_norm == 0.0 {
             x.fill(0.0);
@@ -63,25 +73,44 @@ impl ExactSolver {
         }
         self.mg.refill(problem, a);
         let threshold = EXACT_TOL * b_norm;
-        let (r, z, p, q) = (&mut self.r, &mut self.z, &mut self.p, &mut self.q);
-        a.apply_dot(segs, x, &mut q[1..], 1);
-        let mut rr = 0.0;
-        for i in 1..=n {
-            r[i] = rhs[i] - q[i];
-            rr += r[i] * r[i];
-        }
+        let (chunks, parallel) = (&self.chunks, self.parallel);
+        // Each pass below touches, per chunk, only that chunk's own range
+        // of the vectors it writes (`Raw::range`); the vectors it reads
+        // elsewhere are not written during the pass.
+        let (xs, rs, ps, qs) = (
+            Raw::new(x),
+            Raw::new(&mut self.r),
+            Raw::new(&mut self.p),
+            Raw::new(&mut self.q),
+        );
+        let rr = par::sum(chunks, parallel, |c| {
+            let (lo, hi) = c.pixels;
+            // SAFETY: x is read-only in this pass; q and r own range only.
+            let (xa, qc, rc) = unsafe { (xs.all(), qs.range(lo, hi), rs.range(lo, hi)) };
+            a.apply_dot(&segs[c.segments.0..c.segments.1], xa, qc, lo);
+            let mut rr = 0.0;
+            for (k, (ri, qi)) in rc.iter_mut().zip(qc.iter()).enumerate() {
+                *ri = rhs[lo + k] - qi;
+                rr += *ri * *ri;
+            }
+            rr
+        });
         if rr.sqrt() <= threshold {
             return CgInfo {
                 iterations: 0,
                 converged: true,
             };
         }
-        self.mg.apply(problem, a, r, z);
-        p.copy_from_slice(z);
-        let mut rz: f64 = (1..=n).map(|i| r[i] * z[i]).sum();
+        let mut rz = self.mg.apply(problem, a, &self.r, &mut self.z);
+        self.p.copy_from_slice(&self.z);
         let mg_cap = max_iter.min(MG_MAX_ITER);
         for it in 1..=mg_cap {
-            let pq = a.apply_dot(segs, p, &mut q[1..], 1);
+            let pq = par::sum(chunks, parallel, |c| {
+                let (lo, hi) = c.pixels;
+                // SAFETY: p is read-only in this pass; q own range only.
+                let (pa, qc) = unsafe { (ps.all(), qs.range(lo, hi)) };
+                a.apply_dot(&segs[c.segments.0..c.segments.1], pa, qc, lo)
+            });
             if !(pq > 0.0 && rz > 0.0) {
                 // The over-corrected cycle lost definiteness on this system:
                 // continue with the plain cycle (scale 1, always SPD), and
@@ -97,25 +126,43 @@ impl ExactSolver {
                 return self.fallback(problem, a, rhs, x, max_iter, it);
             }
             let alpha = rz / pq;
-            let mut rr = 0.0;
-            for i in 1..=n {
-                x[i] += alpha * p[i];
-                r[i] -= alpha * q[i];
-                rr += r[i] * r[i];
-            }
+            let rr = par::sum(chunks, parallel, |c| {
+                let (lo, hi) = c.pixels;
+                // SAFETY: every vector touched here is accessed in own range only.
+                let (xc, rc, pc, qc) = unsafe {
+                    (
+                        xs.range(lo, hi),
+                        rs.range(lo, hi),
+                        ps.range(lo, hi),
+                        qs.range(lo, hi),
+                    )
+                };
+                let mut rr = 0.0;
+                for k in 0..xc.len() {
+                    xc[k] += alpha * pc[k];
+                    rc[k] -= alpha * qc[k];
+                    rr += rc[k] * rc[k];
+                }
+                rr
+            });
             if rr.sqrt() <= threshold {
                 return CgInfo {
                     iterations: it,
                     converged: true,
                 };
             }
-            self.mg.apply(problem, a, r, z);
-            let rz_new: f64 = (1..=n).map(|i| r[i] * z[i]).sum();
+            let rz_new = self.mg.apply(problem, a, &self.r, &mut self.z);
             let beta = rz_new / rz;
             rz = rz_new;
-            for i in 1..=n {
-                p[i] = z[i] + beta * p[i];
-            }
+            let zv = &self.z;
+            par::each(chunks, parallel, |c| {
+                let (lo, hi) = c.pixels;
+                // SAFETY: own range only.
+                let pc = unsafe { ps.range(lo, hi) };
+                for (k, pk) in pc.iter_mut().enumerate() {
+                    *pk = zv[lo + k] + beta * *pk;
+                }
+            });
         }
         self.fallback(problem, a, rhs, x, max_iter, mg_cap)
     }

@@ -52,6 +52,7 @@ mod cc;
 mod domain;
 mod exact;
 mod info;
+mod par;
 mod params;
 mod pcg;
 mod problem;
@@ -63,7 +64,8 @@ use relief_geom::{Grid, Mask, NormalMap, Projection};
 
 pub use params::{
     BiniParams, DepthPrior, Solver, DEFAULT_CC_PRIOR_WEIGHT, DEFAULT_K, DEFAULT_MAX_ITER,
-    DEFAULT_PRIOR_WEIGHT, DEFAULT_TOL, REFERENCE_CG_MAX_ITER, REFERENCE_CG_TOL,
+    DEFAULT_PRIOR_WEIGHT, DEFAULT_STOP_WINDOW, DEFAULT_TOL, EXACT_MAX_ITER, EXACT_STOP_WINDOW,
+    REFERENCE_CG_MAX_ITER, REFERENCE_CG_TOL,
 };
 
 pub use cc::{integrate_cc, CcParams};
@@ -230,7 +232,11 @@ pub fn integrate_with_progress(
     let mut work = pcg::CgWork::new(n);
     let threads = solver_threads(params.threads, n);
     let mut exact_solver = match params.solver {
-        Solver::Exact => Some(exact::ExactSolver::new(&problem, normals.width())),
+        Solver::Exact => Some(exact::ExactSolver::new(
+            &problem,
+            normals.width(),
+            threads > 1,
+        )),
         Solver::Reference => None,
     };
 
@@ -248,6 +254,8 @@ pub fn integrate_with_progress(
         ..Timings::default()
     };
     let mut energy_prev = info.initial_energy;
+    // Energies before each step's solve, for the stop window.
+    let mut history = vec![info.initial_energy];
     for iteration in 1..=params.max_iter {
         let t0 = Instant::now();
         if let Some(pv) = &prior {
@@ -315,9 +323,14 @@ pub fn integrate_with_progress(
             relative_change,
             cg_iterations: cg.iterations,
         });
-        if relative_change < params.tol {
-            info.converged = true;
-            break;
+        history.push(energy);
+        let w = params.stop_window;
+        if iteration >= w {
+            let then = history[iteration - w];
+            if (then - energy).abs() / then < w as f64 * params.tol {
+                info.converged = true;
+                break;
+            }
         }
         energy_prev = energy;
     }
@@ -441,6 +454,9 @@ fn check_params(p: &BiniParams) -> Result<(), BiniError> {
     }
     if p.max_iter == 0 {
         return bad("max_iter must be at least 1".into());
+    }
+    if p.stop_window == 0 {
+        return bad("stop_window must be at least 1".into());
     }
     if !(p.cg_tol > 0.0 && p.cg_tol < 1.0) {
         return bad(format!("cg_tol must be in (0, 1), got {}", p.cg_tol));

@@ -8,6 +8,18 @@ pub const DEFAULT_K: f64 = 2.0;
 pub const DEFAULT_TOL: f64 = 1e-4;
 /// At most this many IRLS iterations (linear solves) (upstream default).
 pub const DEFAULT_MAX_ITER: usize = 150;
+/// IRLS stop window of the reference mode: the relative change of one step
+/// (upstream's rule).
+pub const DEFAULT_STOP_WINDOW: usize = 1;
+/// IRLS stop window of [`BiniParams::exact`]: the energy's relative change over
+/// the last 10 steps must fall below 10 x `tol`. BiNI's energy can stall for a
+/// step or two and then fall again (supp_limitation2: a change of 4e-6 at
+/// step 2, then 97 % lower by step 60), which stops the one-step rule early.
+pub const EXACT_STOP_WINDOW: usize = 10;
+/// IRLS iteration cap of [`BiniParams::exact`]: twice upstream's, since with
+/// exact steps the energy keeps falling where upstream's cap cuts it
+/// (supp_limitation3 stops by the window rule at step 264).
+pub const EXACT_MAX_ITER: usize = 300;
 /// Relative residual at which the reference inner CG stops (upstream default).
 pub const REFERENCE_CG_TOL: f64 = 1e-3;
 /// Iteration cap of the reference inner CG (upstream default).
@@ -28,7 +40,7 @@ pub enum Solver {
     /// strong couplings (so it does not glue the two sides of a detected
     /// discontinuity): the IRLS trajectory of the BiNI energy with (nearly)
     /// exact inner solves. A different answer than the reference's, reaching a
-    /// lower energy.
+    /// lower energy when run with [`BiniParams::exact`]'s stop rule.
     Exact,
 }
 
@@ -65,8 +77,13 @@ pub struct BiniParams {
     /// Sigmoid sharpness k of the bilateral weights; k = 0 gives equal weights
     /// (a Poisson-style smooth integration).
     pub k: f64,
-    /// Relative energy change below which IRLS stops.
+    /// Relative energy change (per step, averaged over `stop_window` steps)
+    /// below which IRLS stops.
     pub tol: f64,
+    /// IRLS stops at step `i` when `|E(i - w) - E(i)| / E(i - w) < w * tol`
+    /// for `w = stop_window` (`E(0)` is the energy before the first solve).
+    /// 1 is upstream's rule; [`EXACT_STOP_WINDOW`] that of the exact mode.
+    pub stop_window: usize,
     /// Maximum number of IRLS iterations.
     pub max_iter: usize,
     /// Inner solver.
@@ -82,8 +99,9 @@ pub struct BiniParams {
     pub min_facing_cos: Option<f64>,
     /// Optional depth prior.
     pub prior: Option<DepthPrior>,
-    /// Worker threads of the reference inner solve (`0`: automatic, up to two,
-    /// one per 8k unknowns). Results do not depend on it.
+    /// Worker threads of the inner solve (`0`: automatic, up to two, one per
+    /// 8k unknowns; the exact solver uses rayon's pool when this is above 1).
+    /// Results do not depend on it.
     pub threads: usize,
 }
 
@@ -92,6 +110,7 @@ impl Default for BiniParams {
         Self {
             k: DEFAULT_K,
             tol: DEFAULT_TOL,
+            stop_window: DEFAULT_STOP_WINDOW,
             max_iter: DEFAULT_MAX_ITER,
             solver: Solver::Reference,
             cg_tol: REFERENCE_CG_TOL,
@@ -99,6 +118,20 @@ impl Default for BiniParams {
             min_facing_cos: None,
             prior: None,
             threads: 0,
+        }
+    }
+}
+
+impl BiniParams {
+    /// The exact mode: [`Solver::Exact`] with a stop rule and a cap that let
+    /// the exact IRLS run to its end ([`EXACT_STOP_WINDOW`],
+    /// [`EXACT_MAX_ITER`]); everything else as [`Default`].
+    pub fn exact() -> Self {
+        Self {
+            solver: Solver::Exact,
+            stop_window: EXACT_STOP_WINDOW,
+            max_iter: EXACT_MAX_ITER,
+            ..Self::default()
         }
     }
 }
