@@ -2,9 +2,10 @@
 
 A from-scratch BiNI for orthographic objects (no K.txt) (Cao et al., ECCV 2022) written from the facts in
 ../shared/reference/bini-upstream.md, not from the authors' code. It runs each object
-twice: with the reference's inner solve (Jacobi-preconditioned CG, warm start, relative
-tolerance 1e-3, at most 5000 iterations; here scipy's CG) and with a direct sparse solve
-(SuperLU), and prints the IRLS iterations and final energy of each beside the recorded
+three times: with the reference's inner solve (Jacobi-preconditioned CG, warm start,
+relative tolerance 1e-3, at most 5000 iterations; here scipy's CG), with a direct sparse
+solve (SuperLU) under the authors' stop rule, and with a direct solve under the stop window
+of relief's exact mode; it prints the IRLS iterations and final energy of each beside the recorded
 ones in ../shared/reference/bini-upstream/<object>/energy.npy.
 
 Hand check, not run in CI (needs numpy, scipy, pypng: `pip install numpy scipy pypng`):
@@ -13,7 +14,10 @@ Hand check, not run in CI (needs numpy, scipy, pypng: `pip install numpy scipy p
 
 Measured (2026-12-18): the CG runs reproduce the recorded energies of Fig5_human,
 supp_limitation2 and supp_limitation3 to all printed digits; the direct solves end higher
-(2582.367673, 1083.903296, 589.953906), as relief's `--solver exact` does.
+(2582.367673, 1083.903296, 589.953906), as relief's exact steps under the authors' rule
+(`--solver exact --stop-window 1 --max-iter 150`) do. With the stop window of relief's
+exact mode the direct solves end at 2576.617335 (72 iterations), 25.640968 (83) and
+533.478211 (264), as `--solver exact` does (2576.617339, 25.640968, 533.478212).
 """
 
 import sys
@@ -79,7 +83,10 @@ def direct_solve(system, rhs):
     return z
 
 
-def bini(folder, exact, k=2.0, tol=1e-4, max_iter=150):
+def bini(folder, exact, k=2.0, tol=1e-4, max_iter=150, window=1):
+    """IRLS; stops at step i when |E(i - window) - E(i)| / E(i - window) < window * tol
+    (E(0) the energy before the first solve): window 1 is the authors' rule, 10 that of
+    relief's exact mode (with max_iter 300)."""
     normals, mask = load(folder)
     (up, down, right, left), rhs_rows = difference_rows(normals, mask)
     a = sp.vstack([up, down, right, left]).tocsr()
@@ -89,6 +96,7 @@ def bini(folder, exact, k=2.0, tol=1e-4, max_iter=150):
     w_v = np.full(n, 0.5)
     energy = 0.5 * rhs_rows @ rhs_rows
     energies = []
+    history = [energy]
     for _ in range(max_iter):
         weights = sp.diags(np.concatenate([w_u, 1 - w_u, w_v, 1 - w_v]))
         system = (a.T @ weights @ a).tocsr()
@@ -103,10 +111,11 @@ def bini(folder, exact, k=2.0, tol=1e-4, max_iter=150):
         residual = a @ z - rhs_rows
         new = float(np.concatenate([w_u, 1 - w_u, w_v, 1 - w_v]) @ (residual * residual))
         energies.append(new)
-        change = abs(new - energy) / energy
-        energy = new
-        if change < tol:
-            break
+        history.append(new)
+        if len(history) > window:
+            then = history[-1 - window]
+            if abs(then - new) / then < window * tol:
+                break
     return energies
 
 
@@ -120,9 +129,11 @@ def main(folders):
             rec = "no recorded energies"
         cg = bini(folder, exact=False)
         direct = bini(folder, exact=True)
+        window = bini(folder, exact=True, max_iter=300, window=10)
         print(
             f"{name}: Jacobi CG {len(cg)} iterations, {cg[-1]:.6f}; "
-            f"direct solve {len(direct)} iterations, {direct[-1]:.6f}; {rec}"
+            f"direct solve {len(direct)} iterations, {direct[-1]:.6f}; "
+            f"direct solve, stop window 10: {len(window)} iterations, {window[-1]:.6f}; {rec}"
         )
 
 

@@ -291,9 +291,20 @@ const ONE_STEP_RULE_ENDS_HIGHER: [(&str, f64); 3] = [
     ("supp_limitation3", 589.953906),
 ];
 
+/// The same independent scipy BiNI with a direct sparse solve and the exact
+/// mode's stop rule (window 10, at most 300 steps; same script and date): its
+/// IRLS iterations and final energy on the three objects above.
+const EXACT_MODE_INDEPENDENT: [(&str, u64, f64); 3] = [
+    ("Fig5_human", 72, 2576.617335),
+    ("supp_limitation2", 83, 25.640968),
+    ("supp_limitation3", 264, 533.478211),
+];
+
 /// The exact mode (its defaults) on every object but the plant (run by the
 /// benchmark): the final energy is no higher than the reference's recorded
-/// one (1e-9 relative slack) on all 17.
+/// one (1e-9 relative slack) on all 17; on the objects of
+/// [`EXACT_MODE_INDEPENDENT`] the iteration count equals the independent
+/// check's and the energy matches it to 1e-6 relative.
 #[test]
 fn exact_solver_energy_not_above_reference() {
     let t0 = Instant::now();
@@ -307,6 +318,9 @@ fn exact_solver_energy_not_above_reference() {
         8,
         "8 DiLiGenT objects"
     );
+    for (name, _, _) in EXACT_MODE_INDEPENDENT {
+        assert!(run.iter().any(|o| o.name == name), "{name} is missing");
+    }
     let mut problems = Vec::new();
     for &o in &run {
         let scratch = common::Scratch::new("exact");
@@ -329,6 +343,18 @@ fn exact_solver_energy_not_above_reference() {
                 "{}: exact energy {energy} vs reference {reference}",
                 o.name
             ));
+        }
+        if let Some(&(_, iterations, independent)) =
+            EXACT_MODE_INDEPENDENT.iter().find(|(n, _, _)| *n == o.name)
+        {
+            if report["iterations"] != iterations
+                || ((energy - independent) / independent).abs() >= 1e-6
+            {
+                problems.push(format!(
+                    "{}: exact mode {} iterations, energy {energy}; independent direct solve {iterations}, {independent}",
+                    o.name, report["iterations"]
+                ));
+            }
         }
     }
     println!(
