@@ -205,17 +205,9 @@ impl Amg {
         assert!(r.len() == n + 2 && z.len() == n + 2 && inv.len() == n + 2);
         let zs = Raw::new(z);
         // Forward sweep from zero: red = D^-1 b (its neighbours are zero), then black.
-        par::each(chunks, parallel, |c| {
-            for (s, &c0) in segs[c.segments.0..c.segments.1]
-                .iter()
-                .zip(&colour[c.segments.0..c.segments.1])
-            {
-                let first = usize::from(c0 != 0);
-                for i in (s.start as usize + first..s.end as usize).step_by(2) {
-                    // SAFETY: i <= n lies in this chunk, which alone touches it.
-                    unsafe { zs.set(i, r[i] * inv[i]) };
-                }
-            }
+        each_red(chunks, parallel, segs, colour, |i| {
+            // SAFETY: i <= n lies in this chunk, which alone touches it.
+            unsafe { zs.set(i, r[i] * inv[i]) };
         });
         half_sweep(chunks, parallel, segs, colour, 1, a, inv, r, zs);
         let res = Raw::new(&mut self.red_residual);
@@ -240,17 +232,9 @@ impl Amg {
         }
         solve_coarse(&mut self.coarse, &self.dense, 0, self.scale);
         let (e, scale) = (&self.coarse[0].x, self.scale);
-        par::each(chunks, parallel, |c| {
-            for (s, &c0) in segs[c.segments.0..c.segments.1]
-                .iter()
-                .zip(&colour[c.segments.0..c.segments.1])
-            {
-                let first = usize::from(c0 != 0);
-                for i in (s.start as usize + first..s.end as usize).step_by(2) {
-                    // SAFETY: i lies in this chunk, which alone touches it.
-                    unsafe { zs.set(i, zs.get(i) + scale * e[agg[i] as usize]) };
-                }
-            }
+        each_red(chunks, parallel, segs, colour, |i| {
+            // SAFETY: i lies in this chunk, which alone touches it.
+            unsafe { zs.set(i, zs.get(i) + scale * e[agg[i] as usize]) };
         });
         half_sweep(chunks, parallel, segs, colour, 1, a, inv, r, zs);
         half_sweep(chunks, parallel, segs, colour, 0, a, inv, r, zs);
@@ -266,7 +250,41 @@ impl Amg {
     }
 }
 
+/// A level's matrix and right-hand side, borrowed for a sweep.
+struct Rows<'a> {
+    ptr: &'a [usize],
+    mid: &'a [usize],
+    col: &'a [u32],
+    val: &'a [f64],
+    b: &'a [f64],
+    inv: &'a [f64],
+    diag: &'a [f64],
+}
+
 impl Csr {
+    /// The matrix, `x` and `r`, with the layout the unchecked sweeps rely on
+    /// asserted: row ranges within `col`/`val`, lower part first, every
+    /// column index below `n`.
+    fn rows(&mut self) -> (usize, Rows<'_>, &mut [f64], &mut [f64]) {
+        let n = self.n;
+        let rows = Rows {
+            ptr: &self.ptr,
+            mid: &self.mid,
+            col: &self.col,
+            val: &self.val,
+            b: &self.b,
+            inv: &self.inv_diag,
+            diag: &self.diag,
+        };
+        let (ptr, mid) = (rows.ptr, rows.mid);
+        assert!(ptr.len() == n + 1 && mid.len() == n && rows.b.len() == n && rows.inv.len() == n);
+        assert!(self.x.len() == n && self.r.len() == n && rows.diag.len() == n);
+        assert!(rows.col.len() == rows.val.len() && ptr[n] == rows.col.len());
+        assert!(rows.col.iter().all(|&c| (c as usize) < n));
+        assert!((0..n).all(|i| ptr[i] <= mid[i] && mid[i] <= ptr[i + 1]));
+        (n, rows, &mut self.x, &mut self.r)
+    }
+
     fn empty() -> Self {
         Self {
             n: 0,
@@ -298,31 +316,15 @@ impl Csr {
     /// `sum_(j > i) a_ij x_j`, which rows `j > i` scatter into it through their
     /// (symmetric) lower entries once `x_j` is known.
     fn forward_from_zero_and_residual(&mut self) {
-        let n = self.n;
-        let (ptr, mid, col, val, b, inv, diag) = (
-            &self.ptr,
-            &self.mid,
-            &self.col,
-            &self.val,
-            &self.b,
-            &self.inv_diag,
-            &self.diag,
-        );
-        let (x, r) = (&mut self.x, &mut self.r);
-        assert!(ptr.len() == n + 1 && mid.len() == n && b.len() == n && inv.len() == n);
-        assert!(x.len() == n && r.len() == n && diag.len() == n);
-        assert!(col.len() == val.len() && ptr[n] == col.len());
-        assert!(col.iter().all(|&c| (c as usize) < n));
-        assert!((0..n).all(|i| ptr[i] <= mid[i] && mid[i] <= ptr[i + 1]));
+        let (n, m, x, r) = self.rows();
+        let (ptr, mid, col, val) = (m.ptr, m.mid, m.col, m.val);
+        let (b, inv, diag) = (m.b, m.inv, m.diag);
         for i in 0..n {
             // SAFETY: i < n, the row's lower range lies within col/val and
-            // every column index is < n (all asserted above).
+            // every column index is < n (asserted by `rows`).
             unsafe {
                 let (k0, k1) = (*ptr.get_unchecked(i), *mid.get_unchecked(i));
-                let mut v = *b.get_unchecked(i);
-                for k in k0..k1 {
-                    v -= *val.get_unchecked(k) * *x.get_unchecked(*col.get_unchecked(k) as usize);
-                }
+                let v = *b.get_unchecked(i) - row_dot(col, val, k0, k1, x);
                 let xi = v * *inv.get_unchecked(i);
                 *x.get_unchecked_mut(i) = xi;
                 *r.get_unchecked_mut(i) = v - *diag.get_unchecked(i) * xi;
@@ -339,31 +341,15 @@ impl Csr {
     /// change `delta_j` of its lower neighbours, which rows `j < i` (swept
     /// after it) scatter into it through their upper entries.
     fn backward_and_residual(&mut self) {
-        let n = self.n;
-        let (ptr, mid, col, val, b, inv, diag) = (
-            &self.ptr,
-            &self.mid,
-            &self.col,
-            &self.val,
-            &self.b,
-            &self.inv_diag,
-            &self.diag,
-        );
-        let (x, r) = (&mut self.x, &mut self.r);
-        assert!(ptr.len() == n + 1 && mid.len() == n && b.len() == n && inv.len() == n);
-        assert!(x.len() == n && r.len() == n && diag.len() == n);
-        assert!(col.len() == val.len() && ptr[n] == col.len());
-        assert!(col.iter().all(|&c| (c as usize) < n));
-        assert!((0..n).all(|i| ptr[i] <= mid[i] && mid[i] <= ptr[i + 1]));
+        let (n, m, x, r) = self.rows();
+        let (ptr, mid, col, val) = (m.ptr, m.mid, m.col, m.val);
+        let (b, inv, diag) = (m.b, m.inv, m.diag);
         for i in (0..n).rev() {
             // SAFETY: i < n, the row's ranges lie within col/val and every
-            // column index is < n (all asserted above).
+            // column index is < n (asserted by `rows`).
             unsafe {
                 let (k0, k1) = (*ptr.get_unchecked(i), *ptr.get_unchecked(i + 1));
-                let mut v = *b.get_unchecked(i);
-                for k in k0..k1 {
-                    v -= *val.get_unchecked(k) * *x.get_unchecked(*col.get_unchecked(k) as usize);
-                }
+                let v = *b.get_unchecked(i) - row_dot(col, val, k0, k1, x);
                 let xi = v * *inv.get_unchecked(i);
                 let delta = xi - *x.get_unchecked(i);
                 *x.get_unchecked_mut(i) = xi;
@@ -410,6 +396,20 @@ impl Csr {
             }
         }
     }
+}
+
+/// `sum_k val[k] x[col[k]]` over `k0..k1`.
+///
+/// # Safety
+/// `k0..k1` lies within `col` and `val`, and every `col[k]` is below `x.len()`.
+#[inline(always)]
+unsafe fn row_dot(col: &[u32], val: &[f64], k0: usize, k1: usize, x: &[f64]) -> f64 {
+    let mut v = 0.0;
+    for k in k0..k1 {
+        // SAFETY: the caller's promise.
+        unsafe { v += *val.get_unchecked(k) * *x.get_unchecked(*col.get_unchecked(k) as usize) };
+    }
+    v
 }
 
 /// Cycles on `levels[0..]` from zero: two (the second on the residual of the
@@ -617,6 +617,27 @@ fn galerkin(
         saved,
         saved_b,
     }
+}
+
+/// Runs `f` on every red unknown ((col + row) % 2 == 0), chunk by chunk.
+fn each_red(
+    chunks: &[Chunk],
+    parallel: bool,
+    segs: &[Segment],
+    colour: &[u8],
+    f: impl Fn(usize) + Sync + Send,
+) {
+    par::each(chunks, parallel, |c| {
+        for (s, &c0) in segs[c.segments.0..c.segments.1]
+            .iter()
+            .zip(&colour[c.segments.0..c.segments.1])
+        {
+            let first = usize::from(c0 != 0);
+            for i in (s.start as usize + first..s.end as usize).step_by(2) {
+                f(i);
+            }
+        }
+    });
 }
 
 /// One half-sweep of red-black Gauss-Seidel on the fine stencil: every
