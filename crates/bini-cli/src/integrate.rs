@@ -41,7 +41,7 @@ pub enum MethodArg {
 pub enum SolverArg {
     /// The authors' inner solve (Jacobi PCG, warm start, rtol 1e-3): reproduces their results.
     Reference,
-    /// Each IRLS system solved to a relative residual of 1e-6 (CG preconditioned by algebraic multigrid); IRLS runs until its energy stops falling over 10 steps.
+    /// Each IRLS system solved to a relative residual of 1e-6 (CG preconditioned by algebraic multigrid); IRLS stops when the energy's relative change over 10 steps is below 10 x --tol, or at 300 steps.
     Exact,
 }
 
@@ -110,7 +110,7 @@ pub struct IntegrateArgs {
     /// Keep mesh triangles across detected depth discontinuities.
     #[arg(long)]
     pub keep_discontinuities: bool,
-    /// Worker threads of the inner solve (0: automatic). Results do not depend on it.
+    /// Worker threads of the inner solve (0: automatic; the exact solver only tells 1 from more, and then uses all cores). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// No progress bar.

@@ -262,9 +262,9 @@ struct Rows<'a> {
 }
 
 impl Csr {
-    /// The matrix, `x` and `r`, with the layout the unchecked sweeps rely on
-    /// asserted: row ranges within `col`/`val`, lower part first, every
-    /// column index below `n`.
+    /// The matrix, `x` and `r`, with the lengths the unchecked sweeps rely on
+    /// asserted (the row layout is asserted by `galerkin`, which alone builds
+    /// it).
     fn rows(&mut self) -> (usize, Rows<'_>, &mut [f64], &mut [f64]) {
         let n = self.n;
         let rows = Rows {
@@ -280,8 +280,8 @@ impl Csr {
         assert!(ptr.len() == n + 1 && mid.len() == n && rows.b.len() == n && rows.inv.len() == n);
         assert!(self.x.len() == n && self.r.len() == n && rows.diag.len() == n);
         assert!(rows.col.len() == rows.val.len() && ptr[n] == rows.col.len());
-        assert!(rows.col.iter().all(|&c| (c as usize) < n));
-        assert!((0..n).all(|i| ptr[i] <= mid[i] && mid[i] <= ptr[i + 1]));
+        // The rest of the layout (column indices below n, monotone row
+        // ranges) is checked once where `galerkin` builds the level.
         (n, rows, &mut self.x, &mut self.r)
     }
 
@@ -374,10 +374,9 @@ impl Csr {
         );
         assert!(ptr.len() == n + 1 && b.len() == n && inv.len() == n && x.len() == n);
         assert!(col.len() == val.len() && ptr[n] == col.len());
-        assert!(col.iter().all(|&c| (c as usize) < n));
         let step = |i: usize, x: &mut [f64]| {
             // SAFETY: i < n, ptr is monotone up to col.len(), and every column
-            // index is < n (all asserted above).
+            // index is < n (asserted above and, for the layout, by `galerkin`).
             unsafe {
                 let mut v = *b.get_unchecked(i);
                 for k in *ptr.get_unchecked(i)..*ptr.get_unchecked(i + 1) {
@@ -595,6 +594,9 @@ fn galerkin(
         mid.push(lo);
         ptr.push(row_end);
     }
+    // The layout the unchecked sweeps rely on (`Csr::rows`).
+    assert!(col.iter().all(|&c| (c as usize) < nc));
+    assert!((0..nc).all(|i| ptr[i] <= mid[i] && mid[i] <= ptr[i + 1]));
     let floor = DIAG_FLOOR * cdiag.iter().fold(0.0f64, |m, &d| m.max(d));
     inv_diag.clear();
     inv_diag.extend(
@@ -714,10 +716,14 @@ fn gs_run<const UP: bool, const DOWN: bool>(
     // Bounds checked once per segment; the loop below stays in range.
     assert!(lo >= 1 && hi < x.len() && (!DOWN || hi - 1 + od < x.len()) && (!UP || lo >= ou));
     assert!(hi <= a.diag.len() && hi <= inv_diag.len() && hi <= b.len());
+    assert!(a.right.len() == a.diag.len() && a.down.len() == a.diag.len());
     for i in (lo + first..hi).step_by(2) {
         // SAFETY: lo - 1 ..= hi and the offset neighbours are in bounds
-        // (asserted); in a half-sweep only this chunk writes i, and the
-        // neighbours read have the other colour, which nobody writes.
+        // (asserted). In a half-sweep only this chunk writes i. The
+        // neighbours read have the other colour, except the guards lo - 1 and
+        // hi at a segment's ends, which may have this colour and lie in
+        // another chunk: `Raw` reads them atomically, and their couplings are
+        // zero.
         unsafe {
             let mut v = *b.get_unchecked(i)
                 - *a.right.get_unchecked(i) * x.get(i + 1)

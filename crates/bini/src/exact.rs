@@ -101,8 +101,11 @@ impl ExactSolver {
                 converged: true,
             };
         }
-        let mut rz = self.mg.apply(problem, a, &self.r, &mut self.z);
-        self.p.copy_from_slice(&self.z);
+        // r and p are reached only through their `Raw`s from here on (a
+        // direct borrow would invalidate the raw pointers).
+        // SAFETY: nothing writes r during the cycle, nor p during the copy.
+        let mut rz = self.mg.apply(problem, a, unsafe { rs.all() }, &mut self.z);
+        unsafe { ps.range(0, n + 2) }.copy_from_slice(&self.z);
         let mg_cap = max_iter.min(MG_MAX_ITER);
         for it in 1..=mg_cap {
             let pq = par::sum(chunks, parallel, |c| {
@@ -151,7 +154,8 @@ impl ExactSolver {
                     converged: true,
                 };
             }
-            let rz_new = self.mg.apply(problem, a, &self.r, &mut self.z);
+            // SAFETY: nothing writes r during the cycle.
+            let rz_new = self.mg.apply(problem, a, unsafe { rs.all() }, &mut self.z);
             let beta = rz_new / rz;
             rz = rz_new;
             let zv = &self.z;

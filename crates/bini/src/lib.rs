@@ -455,8 +455,11 @@ fn check_params(p: &BiniParams) -> Result<(), BiniError> {
     if p.max_iter == 0 {
         return bad("max_iter must be at least 1".into());
     }
-    if p.stop_window == 0 {
-        return bad("stop_window must be at least 1".into());
+    if p.stop_window == 0 || p.stop_window > p.max_iter {
+        return bad(format!(
+            "stop_window must be between 1 and max_iter ({}), got {}",
+            p.max_iter, p.stop_window
+        ));
     }
     if !(p.cg_tol > 0.0 && p.cg_tol < 1.0) {
         return bad(format!("cg_tol must be in (0, 1), got {}", p.cg_tol));

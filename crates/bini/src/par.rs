@@ -4,13 +4,19 @@
 //! returned per chunk and added in chunk order, so results are bit-identical
 //! whether the chunks run in parallel or one after the other.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use rayon::prelude::*;
 
 use crate::stencil::Chunk;
 
 /// A vector shared by the chunks of one pass. Each pass promises, where it
-/// uses it, that the index sets written by different chunks are disjoint and
-/// that no chunk reads what another writes during the pass.
+/// uses it, that the index sets written by different chunks are disjoint.
+/// [`Raw::get`] and [`Raw::set`] are relaxed atomic accesses (plain moves on
+/// x86-64 and aarch64), so a read of an entry another chunk writes in the same
+/// pass is not a data race; the passes only do that for values they multiply
+/// by a zero coupling (a segment's guard neighbours), so results do not
+/// depend on it.
 #[derive(Clone, Copy)]
 pub(crate) struct Raw {
     ptr: *mut f64,
@@ -34,26 +40,36 @@ impl Raw {
         self.len
     }
 
-    /// Element `i`.
-    ///
     /// # Safety
-    /// `i < len`, and no other chunk writes `i` during the pass.
+    /// `i < len`.
     #[inline(always)]
-    pub unsafe fn get(&self, i: usize) -> f64 {
+    unsafe fn atomic(&self, i: usize) -> &AtomicU64 {
         debug_assert!(i < self.len);
-        // SAFETY: the caller's promise.
-        unsafe { self.ptr.add(i).read() }
+        // SAFETY: in bounds (the caller's promise); f64 and AtomicU64 have the
+        // same size and alignment on the targets with 64-bit atomics.
+        unsafe { &*(self.ptr.add(i) as *const AtomicU64) }
     }
 
-    /// Sets element `i`.
+    /// Element `i` (relaxed atomic load).
     ///
     /// # Safety
-    /// `i < len`, and no other chunk reads or writes `i` during the pass.
+    /// `i < len`, and no slice from [`Raw::range`] or [`Raw::all`] covering
+    /// `i` is alive.
+    #[inline(always)]
+    pub unsafe fn get(&self, i: usize) -> f64 {
+        // SAFETY: the caller's promise.
+        f64::from_bits(unsafe { self.atomic(i) }.load(Ordering::Relaxed))
+    }
+
+    /// Sets element `i` (relaxed atomic store).
+    ///
+    /// # Safety
+    /// `i < len`, no slice from [`Raw::range`] or [`Raw::all`] covering `i`
+    /// is alive, and no other chunk writes `i` during the pass.
     #[inline(always)]
     pub unsafe fn set(&self, i: usize, v: f64) {
-        debug_assert!(i < self.len);
         // SAFETY: the caller's promise.
-        unsafe { self.ptr.add(i).write(v) }
+        unsafe { self.atomic(i) }.store(v.to_bits(), Ordering::Relaxed)
     }
 
     /// The whole vector, read-only.

@@ -14,7 +14,7 @@ pub const DEFAULT_STOP_WINDOW: usize = 1;
 /// IRLS stop window of [`BiniParams::exact`]: the energy's relative change over
 /// the last 10 steps must fall below 10 x `tol`. BiNI's energy can stall for a
 /// step or two and then fall again (supp_limitation2: a change of 4e-6 at
-/// step 2, then 97 % lower by step 60), which stops the one-step rule early.
+/// step 3, then 97 % lower by step 70), which stops the one-step rule early.
 pub const EXACT_STOP_WINDOW: usize = 10;
 /// IRLS iteration cap of [`BiniParams::exact`]: twice upstream's, since with
 /// exact steps the energy keeps falling where upstream's cap cuts it
@@ -100,8 +100,9 @@ pub struct BiniParams {
     /// Optional depth prior.
     pub prior: Option<DepthPrior>,
     /// Worker threads of the inner solve (`0`: automatic, up to two, one per
-    /// 8k unknowns; the exact solver uses rayon's pool when this is above 1).
-    /// Results do not depend on it.
+    /// 8k unknowns). The exact solver only tells one from more: above 1 it
+    /// runs on rayon's pool, with all of that pool's threads. Results do not
+    /// depend on it.
     pub threads: usize,
 }
 

@@ -88,3 +88,24 @@ fn exact_mode_gives_the_same_bits_on_one_thread_and_two() {
     assert_eq!(bits(&one.info.energies), bits(&two.info.energies));
     assert_eq!(bits(one.depth.as_slice()), bits(two.depth.as_slice()));
 }
+
+/// A window of 0, or longer than the cap (which could never stop by the
+/// rule), is refused with a message naming both.
+#[test]
+fn a_stop_window_outside_1_to_the_cap_is_refused() {
+    let (w, h) = (32, 24);
+    let r = step_with_bump(w, h);
+    let projection = default_perspective(w, h);
+    for window in [0, EXACT_MAX_ITER + 1] {
+        let params = BiniParams {
+            stop_window: window,
+            ..BiniParams::exact()
+        };
+        let err = integrate(&r.normals, &r.mask, &projection, &params).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("stop_window") && text.contains(&EXACT_MAX_ITER.to_string()),
+            "{text}"
+        );
+    }
+}
