@@ -16,6 +16,10 @@
 //! Gauss-Seidel; the coarsest is solved by a dense semi-definite Cholesky. The
 //! W-cycle is therefore symmetric and serves as a CG preconditioner.
 
+mod halves;
+
+use halves::Halves;
+
 use crate::par::{self, Raw};
 use crate::problem::{Problem, Segment, NONE};
 use crate::stencil::{self, Chunk, Stencil};
@@ -61,6 +65,10 @@ struct Csr {
     r: Vec<f64>,
     saved: Vec<f64>,
     saved_b: Vec<f64>,
+    /// The two halves of the sweeps on a large level ([`halves`]).
+    halves: Option<Halves>,
+    /// Run the two halves side by side.
+    parallel: bool,
 }
 
 pub(crate) struct Amg {
@@ -175,12 +183,14 @@ impl Amg {
                 spare.pop(),
             );
             level.agg = agg;
+            level.parallel = self.parallel;
             self.coarse.push(level);
             level = next;
         }
         let mut dense = DenseSemidefinite::new(level.n);
         dense.factor_from(level.n, &level.diag, |i, f| level.row(i, f));
         self.dense = dense;
+        level.parallel = self.parallel;
         self.coarse.push(level);
     }
 
@@ -262,6 +272,35 @@ struct Rows<'a> {
 }
 
 impl Csr {
+    /// A forward sweep from zero and its residual: in two halves on a large
+    /// level, else in order.
+    fn forward(&mut self) {
+        match self.halves.take() {
+            Some(h) => {
+                let parallel = self.parallel;
+                let (_, m, x, r) = self.rows();
+                h.forward_from_zero_and_residual(&m, x, r, parallel);
+                self.halves = Some(h);
+            }
+            None => self.forward_from_zero_and_residual(),
+        }
+    }
+
+    /// A backward sweep, with its residual when `residual`: in two halves on
+    /// a large level, else in order.
+    fn backward(&mut self, residual: bool) {
+        match self.halves.take() {
+            Some(mut h) => {
+                let parallel = self.parallel;
+                let (_, m, x, r) = self.rows();
+                h.backward(&m, x, r, residual, parallel);
+                self.halves = Some(h);
+            }
+            None if residual => self.backward_and_residual(),
+            None => self.gauss_seidel(true),
+        }
+    }
+
     /// The matrix, `x` and `r`, with the lengths the unchecked sweeps rely on
     /// asserted (the row layout is asserted by `galerkin`, which alone builds
     /// it).
@@ -300,6 +339,8 @@ impl Csr {
             r: Vec::new(),
             saved: Vec::new(),
             saved_b: Vec::new(),
+            halves: None,
+            parallel: false,
         }
     }
 
@@ -439,7 +480,7 @@ fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64
         dense.solve(&head.b, &mut head.x);
         return;
     }
-    head.forward_from_zero_and_residual();
+    head.forward();
     let next = &mut tail[0];
     next.b.fill(0.0);
     for i in 0..head.n {
@@ -450,11 +491,7 @@ fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64
     for i in 0..head.n {
         head.x[i] += scale * next.x[head.agg[i] as usize];
     }
-    if residual {
-        head.backward_and_residual();
-    } else {
-        head.gauss_seidel(true);
-    }
+    head.backward(residual);
 }
 
 /// Greedy aggregation along strong couplings; returns the aggregate of each
@@ -604,7 +641,7 @@ fn galerkin(
             .iter()
             .map(|&d| 1.0 / d.max(floor).max(f64::MIN_POSITIVE)),
     );
-    Csr {
+    let mut level = Csr {
         n: nc,
         ptr,
         mid,
@@ -618,7 +655,20 @@ fn galerkin(
         r,
         saved,
         saved_b,
-    }
+        halves: None,
+        parallel: false,
+    };
+    let rows = Rows {
+        ptr: &level.ptr,
+        mid: &level.mid,
+        col: &level.col,
+        val: &level.val,
+        b: &level.b,
+        inv: &level.inv_diag,
+        diag: &level.diag,
+    };
+    level.halves = Halves::new(&rows, nc);
+    level
 }
 
 /// Runs `f` on every red unknown ((col + row) % 2 == 0), chunk by chunk.

@@ -1,0 +1,405 @@
+//! Two-half (hybrid) Gauss-Seidel sweeps for the large coarse levels.
+//!
+//! A level of at least [`HALVES_MIN_ROWS`] unknowns is cut into two row halves
+//! of about equal entries. Each half is swept in order, reading the other
+//! half's values as they were before the sweep: a block-Jacobi step with
+//! Gauss-Seidel inside each block. The backward sweep is the forward one's
+//! transpose, so the cycle stays a symmetric preconditioner, and since the
+//! level's matrix is a weighted Laplacian (`A = D - W`, `W >= 0`),
+//! `M + M' - A = D + W_between` stays positive definite, so the smoother
+//! converges. The halves are fixed by the matrix, not the thread count: one
+//! thread gives the same bits as two. The same scheme as the continuous-
+//! components multigrid (`cc/multigrid.rs`), here with the fused residuals of
+//! the sequential sweeps: contributions across the split are added after
+//! both halves have run, from the few rows that have any.
+
+use std::ops::Range;
+
+use super::Rows;
+
+/// Levels with at least this many unknowns are swept in two halves.
+pub(super) const HALVES_MIN_ROWS: usize = 8192;
+
+pub(super) struct Halves {
+    /// First row of the second half.
+    split: usize,
+    /// Per row: some entry lies in the other half.
+    is_boundary: Vec<bool>,
+    /// The rows with `is_boundary`, in order.
+    boundary: Vec<u32>,
+    /// Per half, the other half's unknowns its rows read.
+    halo: [Range<usize>; 2],
+    /// Those unknowns' values before a backward sweep.
+    old: [Vec<f64>; 2],
+}
+
+impl Halves {
+    /// The halves of a level of `n` unknowns, or `None` below [`HALVES_MIN_ROWS`].
+    pub fn new(m: &Rows<'_>, n: usize) -> Option<Self> {
+        if n < HALVES_MIN_ROWS {
+            return None;
+        }
+        let split = m.ptr.partition_point(|&p| p < m.ptr[n] / 2).clamp(1, n - 1);
+        let mut is_boundary = vec![false; n];
+        let mut boundary = Vec::new();
+        let mut reach = [(usize::MAX, 0usize); 2];
+        for (i, bi) in is_boundary.iter_mut().enumerate() {
+            let h = usize::from(i >= split);
+            for k in m.ptr[i]..m.ptr[i + 1] {
+                let j = m.col[k] as usize;
+                if (j >= split) != (h == 1) {
+                    *bi = true;
+                    reach[h] = (reach[h].0.min(j), reach[h].1.max(j + 1));
+                }
+            }
+            if *bi {
+                boundary.push(i as u32);
+            }
+        }
+        let halo = reach.map(|(lo, hi)| if lo < hi { lo..hi } else { 0..0 });
+        let old = [vec![0.0; halo[0].len()], vec![0.0; halo[1].len()]];
+        Some(Self {
+            split,
+            is_boundary,
+            boundary,
+            halo,
+            old,
+        })
+    }
+
+    /// A forward sweep from `x = 0`, then `r = b - A x` (as
+    /// `Csr::forward_from_zero_and_residual`, per half).
+    pub fn forward_from_zero_and_residual(
+        &self,
+        m: &Rows<'_>,
+        x: &mut [f64],
+        r: &mut [f64],
+        parallel: bool,
+    ) {
+        let (n, s) = (x.len(), self.split);
+        let (x0, x1) = x.split_at_mut(s);
+        let (r0, r1) = r.split_at_mut(s);
+        let first = || forward_half(m, 0..s, x0, r0, &self.is_boundary);
+        let second = || forward_half(m, s..n, x1, r1, &self.is_boundary);
+        join(parallel, first, second);
+        // The couplings across the split: row i's lower entries j < s.
+        for &i in &self.boundary {
+            let i = i as usize;
+            if i < s {
+                continue;
+            }
+            for k in m.ptr[i]..m.mid[i] {
+                let j = m.col[k] as usize;
+                if j < s {
+                    r[i] -= m.val[k] * x[j];
+                    r[j] -= m.val[k] * x[i];
+                }
+            }
+        }
+    }
+
+    /// A backward sweep; with `residual`, then `r = b - A x` (as
+    /// `Csr::backward_and_residual`, per half).
+    pub fn backward(
+        &mut self,
+        m: &Rows<'_>,
+        x: &mut [f64],
+        r: &mut [f64],
+        residual: bool,
+        parallel: bool,
+    ) {
+        let (n, s) = (x.len(), self.split);
+        for h in 0..2 {
+            self.old[h].copy_from_slice(&x[self.halo[h].clone()]);
+        }
+        let (x0, x1) = x.split_at_mut(s);
+        let (r0, r1) = r.split_at_mut(s);
+        let this = &*self;
+        let first = || {
+            let halo = (&this.old[0][..], this.halo[0].start);
+            backward_half(m, 0..s, x0, r0, halo, &this.is_boundary, residual)
+        };
+        let second = || {
+            let halo = (&this.old[1][..], this.halo[1].start);
+            backward_half(m, s..n, x1, r1, halo, &this.is_boundary, residual)
+        };
+        join(parallel, first, second);
+        if residual {
+            // Each half read the other's old values: subtract their change.
+            for &i in &self.boundary {
+                let i = i as usize;
+                let h = usize::from(i >= s);
+                let (old, start) = (&self.old[h], self.halo[h].start);
+                for k in m.ptr[i]..m.ptr[i + 1] {
+                    let j = m.col[k] as usize;
+                    if (j >= s) != (h == 1) {
+                        r[i] -= m.val[k] * (x[j] - old[j - start]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn join(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
+    if parallel {
+        rayon::join(a, b);
+    } else {
+        a();
+        b();
+    }
+}
+
+/// `sum_k val[k] x[col[k] - off]` over `ks`.
+///
+/// # Safety
+/// `ks` lies within `col`/`val`, and every `col[k]` of it is in
+/// `off..off + x.len()`.
+#[inline(always)]
+unsafe fn own_dot(m: &Rows<'_>, ks: Range<usize>, x: &[f64], off: usize) -> f64 {
+    let mut v = 0.0;
+    for k in ks {
+        // SAFETY: the caller's promise.
+        unsafe {
+            let j = *m.col.get_unchecked(k) as usize - off;
+            v += *m.val.get_unchecked(k) * *x.get_unchecked(j);
+        }
+    }
+    v
+}
+
+/// `r[col[k] - off] -= val[k] s` over `ks`.
+///
+/// # Safety
+/// As [`own_dot`], with `r` for `x`.
+#[inline(always)]
+unsafe fn own_scatter(m: &Rows<'_>, ks: Range<usize>, r: &mut [f64], off: usize, s: f64) {
+    for k in ks {
+        // SAFETY: the caller's promise.
+        unsafe {
+            let j = *m.col.get_unchecked(k) as usize - off;
+            *r.get_unchecked_mut(j) -= *m.val.get_unchecked(k) * s;
+        }
+    }
+}
+
+/// The forward sweep from zero over `rows` (values `x`, residuals `r`, both
+/// starting at `rows.start`); entries in the other half count as zero and are
+/// neither read nor scattered into.
+fn forward_half(
+    m: &Rows<'_>,
+    rows: Range<usize>,
+    x: &mut [f64],
+    r: &mut [f64],
+    is_boundary: &[bool],
+) {
+    let off = rows.start;
+    assert!(x.len() == rows.len() && r.len() == rows.len());
+    for i in rows {
+        let (k0, k1) = (m.ptr[i], m.mid[i]);
+        // Lower entries are below i; in the second half they may lie in the first.
+        let cross = is_boundary[i] && off > 0;
+        if !is_boundary[i] {
+            // SAFETY: every entry of a row that is not a boundary row lies in
+            // its own half (`Halves::new`, built from this matrix), i.e. in
+            // `off..off + x.len()`; `k0..k1` lies within col/val (`galerkin`).
+            unsafe {
+                let v = *m.b.get_unchecked(i) - own_dot(m, k0..k1, x, off);
+                let xi = v * *m.inv.get_unchecked(i);
+                *x.get_unchecked_mut(i - off) = xi;
+                *r.get_unchecked_mut(i - off) = v - *m.diag.get_unchecked(i) * xi;
+                own_scatter(m, k0..k1, r, off, xi);
+            }
+            continue;
+        }
+        let mut v = m.b[i];
+        for k in k0..k1 {
+            let j = m.col[k] as usize;
+            if !cross || j >= off {
+                v -= m.val[k] * x[j - off];
+            }
+        }
+        let xi = v * m.inv[i];
+        x[i - off] = xi;
+        r[i - off] = v - m.diag[i] * xi;
+        for k in k0..k1 {
+            let j = m.col[k] as usize;
+            if !cross || j >= off {
+                r[j - off] -= m.val[k] * xi;
+            }
+        }
+    }
+}
+
+/// The backward sweep over `rows`, reading the other half from `halo`
+/// (values and first unknown); with `residual`, `r` gets each row's residual
+/// except the other half's change, scattered within the half.
+fn backward_half(
+    m: &Rows<'_>,
+    rows: Range<usize>,
+    x: &mut [f64],
+    r: &mut [f64],
+    halo: (&[f64], usize),
+    is_boundary: &[bool],
+    residual: bool,
+) {
+    let (off, end) = (rows.start, rows.end);
+    assert!(x.len() == rows.len() && r.len() == rows.len());
+    let own = |j: usize| j >= off && j < end;
+    for i in rows.rev() {
+        let (k0, k1) = (m.ptr[i], m.ptr[i + 1]);
+        let cross = is_boundary[i];
+        if !cross {
+            // SAFETY: as in `forward_half`: all of this row's entries lie in
+            // its own half.
+            unsafe {
+                let v = *m.b.get_unchecked(i) - own_dot(m, k0..k1, x, off);
+                let xi = v * *m.inv.get_unchecked(i);
+                if residual {
+                    let delta = xi - *x.get_unchecked(i - off);
+                    *r.get_unchecked_mut(i - off) = v - *m.diag.get_unchecked(i) * xi;
+                    own_scatter(m, *m.mid.get_unchecked(i)..k1, r, off, delta);
+                }
+                *x.get_unchecked_mut(i - off) = xi;
+            }
+            continue;
+        }
+        let mut v = m.b[i];
+        for k in k0..k1 {
+            let j = m.col[k] as usize;
+            let xj = if !cross || own(j) {
+                x[j - off]
+            } else {
+                halo.0[j - halo.1]
+            };
+            v -= m.val[k] * xj;
+        }
+        let xi = v * m.inv[i];
+        if residual {
+            let delta = xi - x[i - off];
+            r[i - off] = v - m.diag[i] * xi;
+            for k in m.mid[i]..k1 {
+                let j = m.col[k] as usize;
+                if !cross || own(j) {
+                    r[j - off] -= m.val[k] * delta;
+                }
+            }
+        }
+        x[i - off] = xi;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{galerkin, Csr};
+    use super::HALVES_MIN_ROWS;
+
+    /// A w x h grid Laplacian with couplings spread over six orders of
+    /// magnitude plus a small diagonal, as a level built by `galerkin` (one
+    /// aggregate per node), and a deterministic pseudo-random vector.
+    fn grid_level(w: usize, h: usize) -> (Csr, impl Fn(usize) -> f64) {
+        let hash = |i: usize| {
+            let mut z = (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5851_f42d;
+            z ^= z >> 29;
+            z = z.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            ((z >> 11) as f64) / ((1u64 << 53) as f64)
+        };
+        let weight = move |a: usize, b: usize| 10f64.powf(-6.0 * hash(a.min(b) * 7 + a.max(b)));
+        let n = w * h;
+        let row = |i: usize, f: &mut dyn FnMut(usize, f64)| {
+            let (x, y) = (i % w, i / w);
+            for (ok, j) in [
+                (x + 1 < w, i + 1),
+                (x > 0, i.wrapping_sub(1)),
+                (y + 1 < h, i + w),
+                (y > 0, i.wrapping_sub(w)),
+            ] {
+                if ok {
+                    f(j, -weight(i, j));
+                }
+            }
+        };
+        let diag: Vec<f64> = (0..n)
+            .map(|i| {
+                let mut d = 1e-3;
+                row(i, &mut |_, v| d -= v);
+                d
+            })
+            .collect();
+        let agg: Vec<u32> = (0..n as u32).collect();
+        (galerkin(n, &diag, &agg, n, row, None), hash)
+    }
+
+    fn residual(level: &Csr) -> Vec<f64> {
+        (0..level.n)
+            .map(|i| {
+                let mut v = level.b[i] - level.diag[i] * level.x[i];
+                level.row(i, &mut |j, a| v -= a * level.x[j]);
+                v
+            })
+            .collect()
+    }
+
+    fn assert_close(a: &[f64], b: &[f64], what: &str) {
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(
+            worst <= 1e-12 * scale,
+            "{what}: off by {worst:e} of {scale:e}"
+        );
+    }
+
+    /// The fused residuals of the two-half sweeps are `b - A x`, on one thread
+    /// and on two with the same bits.
+    #[test]
+    fn two_half_sweeps_leave_the_true_residual_on_one_and_two_threads() {
+        let (mut level, hash) = grid_level(120, 90);
+        assert!(level.n >= HALVES_MIN_ROWS && level.halves.is_some());
+        let b: Vec<f64> = (0..level.n).map(|i| hash(i + 1) - 0.5).collect();
+        let x0: Vec<f64> = (0..level.n).map(|i| hash(i + 99_999) - 0.5).collect();
+        let mut runs = Vec::new();
+        for parallel in [false, true] {
+            level.parallel = parallel;
+            level.b.copy_from_slice(&b);
+            level.forward();
+            assert_close(&level.r, &residual(&level), "forward from zero");
+            let after_forward = (level.x.clone(), level.r.clone());
+            level.x.copy_from_slice(&x0);
+            level.backward(true);
+            assert_close(&level.r, &residual(&level), "backward");
+            runs.push((after_forward, level.x.clone(), level.r.clone()));
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let (one, two) = (&runs[0], &runs[1]);
+        assert_eq!(bits(&one.0 .0), bits(&two.0 .0));
+        assert_eq!(bits(&one.0 .1), bits(&two.0 .1));
+        assert_eq!(bits(&one.1), bits(&two.1));
+        assert_eq!(bits(&one.2), bits(&two.2));
+    }
+
+    /// The backward two-half sweep from zero is the transpose of the forward
+    /// one, so the cycle stays a symmetric preconditioner: `v'F u = u'B v`.
+    #[test]
+    fn the_backward_two_half_sweep_is_the_forward_ones_transpose() {
+        let (mut level, hash) = grid_level(120, 90);
+        let n = level.n;
+        let u: Vec<f64> = (0..n).map(|i| hash(i + 7) - 0.5).collect();
+        let v: Vec<f64> = (0..n).map(|i| hash(i + 50_007) - 0.5).collect();
+        level.b.copy_from_slice(&u);
+        level.forward();
+        let fu = level.x.clone();
+        level.b.copy_from_slice(&v);
+        level.x.fill(0.0);
+        level.backward(false);
+        let bv = level.x.clone();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let (left, right) = (dot(&v, &fu), dot(&u, &bv));
+        assert!(
+            (left - right).abs() <= 1e-10 * left.abs().max(right.abs()),
+            "v'Fu = {left}, u'Bv = {right}"
+        );
+    }
+}
