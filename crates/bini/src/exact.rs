@@ -10,8 +10,9 @@
 //! it at about 15 (Fig5_plant: 2027 CG iterations over 134 IRLS steps, 51 s
 //! in all, when measured). A supernodal Cholesky (faer) costs about 0.7 s
 //! numeric per IRLS step at Fig5_plant's size, more than a whole AMG-CG solve
-//! (~0.35 s then; ~0.28 s since the coarse sweeps read half the matrix and
-//! the fine level and the CG run on two threads).
+//! (~0.35 s then; ~0.21 s since the coarse sweeps read only what they need,
+//! and the fine level, the large coarse levels and the CG run on two
+//! threads).
 
 use crate::amg::Amg;
 use crate::par::{self, Raw};
