@@ -23,6 +23,13 @@ pub(crate) struct Raw {
     len: usize,
 }
 
+// `Raw::atomic` views an f64 as an AtomicU64 (not so on i686, where f64 is
+// 4-aligned).
+const _: () = assert!(
+    std::mem::align_of::<f64>() == std::mem::align_of::<AtomicU64>()
+        && std::mem::size_of::<f64>() == std::mem::size_of::<AtomicU64>()
+);
+
 // SAFETY: access follows the per-pass discipline documented on the type.
 unsafe impl Send for Raw {}
 // SAFETY: as above.
@@ -46,7 +53,7 @@ impl Raw {
     unsafe fn atomic(&self, i: usize) -> &AtomicU64 {
         debug_assert!(i < self.len);
         // SAFETY: in bounds (the caller's promise); f64 and AtomicU64 have the
-        // same size and alignment on the targets with 64-bit atomics.
+        // same size and alignment (asserted at compile time below).
         unsafe { &*(self.ptr.add(i) as *const AtomicU64) }
     }
 

@@ -6,8 +6,8 @@
 //! Gauss-Seidel inside each block. The backward sweep is the forward one's
 //! transpose, so the cycle stays a symmetric preconditioner, and since the
 //! level's matrix is a weighted Laplacian (`A = D - W`, `W >= 0`),
-//! `M + M' - A = D + W_between` stays positive definite, so the smoother
-//! converges. The halves are fixed by the matrix, not the thread count: one
+//! `M + M' - A = D + W_between` stays positive semi-definite, so the smoother
+//! does not diverge. The halves are fixed by the matrix, not the thread count: one
 //! thread gives the same bits as two. The same scheme as the continuous-
 //! components multigrid (`cc/multigrid.rs`), here with the fused residuals of
 //! the sequential sweeps: contributions across the split are added after
@@ -21,6 +21,10 @@ use super::Rows;
 pub(super) const HALVES_MIN_ROWS: usize = 8192;
 
 pub(super) struct Halves {
+    /// Unknowns and entries of the matrix these halves were built from: the
+    /// unchecked fast paths rely on `is_boundary` describing that matrix.
+    n: usize,
+    nnz: usize,
     /// First row of the second half.
     split: usize,
     /// Per row: some entry lies in the other half.
@@ -59,12 +63,23 @@ impl Halves {
         let halo = reach.map(|(lo, hi)| if lo < hi { lo..hi } else { 0..0 });
         let old = [vec![0.0; halo[0].len()], vec![0.0; halo[1].len()]];
         Some(Self {
+            n,
+            nnz: m.ptr[n],
             split,
             is_boundary,
             boundary,
             halo,
             old,
         })
+    }
+
+    /// The sweeps' matrix is the one these halves describe (same size and
+    /// entry count; only `galerkin` builds either, together).
+    fn check(&self, m: &Rows<'_>, x: &[f64], r: &[f64]) {
+        let n = self.n;
+        assert!(x.len() == n && r.len() == n && m.ptr.len() == n + 1 && m.mid.len() == n);
+        assert!(m.ptr[n] == self.nnz && self.is_boundary.len() == n);
+        assert!(m.b.len() == n && m.inv.len() == n && m.diag.len() == n);
     }
 
     /// A forward sweep from `x = 0`, then `r = b - A x` (as
@@ -76,6 +91,7 @@ impl Halves {
         r: &mut [f64],
         parallel: bool,
     ) {
+        self.check(m, x, r);
         let (n, s) = (x.len(), self.split);
         let (x0, x1) = x.split_at_mut(s);
         let (r0, r1) = r.split_at_mut(s);
@@ -108,6 +124,7 @@ impl Halves {
         residual: bool,
         parallel: bool,
     ) {
+        self.check(m, x, r);
         let (n, s) = (x.len(), self.split);
         for h in 0..2 {
             self.old[h].copy_from_slice(&x[self.halo[h].clone()]);
@@ -380,6 +397,21 @@ mod tests {
         assert_eq!(bits(&one.2), bits(&two.2));
     }
 
+    /// `|v'F u - u'B v|` relative, for the forward (F) and backward (B)
+    /// sweeps from zero of `level`.
+    pub(super) fn transpose_gap(level: &mut Csr, u: &[f64], v: &[f64]) -> f64 {
+        level.b.copy_from_slice(u);
+        level.forward();
+        let fu = level.x.clone();
+        level.b.copy_from_slice(v);
+        level.x.fill(0.0);
+        level.backward(false);
+        let bv = level.x.clone();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let (left, right) = (dot(v, &fu), dot(u, &bv));
+        (left - right).abs() / left.abs().max(right.abs()).max(f64::MIN_POSITIVE)
+    }
+
     /// The backward two-half sweep from zero is the transpose of the forward
     /// one, so the cycle stays a symmetric preconditioner: `v'F u = u'B v`.
     #[test]
@@ -388,18 +420,207 @@ mod tests {
         let n = level.n;
         let u: Vec<f64> = (0..n).map(|i| hash(i + 7) - 0.5).collect();
         let v: Vec<f64> = (0..n).map(|i| hash(i + 50_007) - 0.5).collect();
-        level.b.copy_from_slice(&u);
-        level.forward();
-        let fu = level.x.clone();
-        level.b.copy_from_slice(&v);
-        level.x.fill(0.0);
-        level.backward(false);
-        let bv = level.x.clone();
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        let (left, right) = (dot(&v, &fu), dot(&u, &bv));
-        assert!(
-            (left - right).abs() <= 1e-10 * left.abs().max(right.abs()),
-            "v'Fu = {left}, u'Bv = {right}"
+        let gap = transpose_gap(&mut level, &u, &v);
+        assert!(gap <= 1e-10, "v'Fu and u'Bv differ by {gap:e} relative");
+    }
+}
+
+/// Harder layouts for the two-half sweeps: long-range couplings (thousands of
+/// boundary rows), empty rows, floored diagonals, splits at 1 and n - 1, no
+/// entries at all, every row a boundary row. Each is checked against a
+/// separately written block-Jacobi / Gauss-Seidel, row by row for the
+/// residual, for the same bits on one thread and two, and for `v'Fu = u'Bv`.
+#[cfg(test)]
+mod layout_tests {
+    use super::super::{galerkin, Csr};
+
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 11) as f64) / ((1u64 << 53) as f64)
+        }
+        fn idx(&mut self, n: usize) -> usize {
+            ((self.next() * n as f64) as usize).min(n - 1)
+        }
+    }
+
+    /// Level from an undirected edge list (i, j, w>0): a_ij = -w.
+    fn level_from(n: usize, edges: &[(usize, usize, f64)], extra: &dyn Fn(usize) -> f64) -> Csr {
+        let mut adj: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+        for &(i, j, w) in edges {
+            if i != j {
+                adj[i].push((j, -w));
+                adj[j].push((i, -w));
+            }
+        }
+        let diag: Vec<f64> = (0..n)
+            .map(|i| extra(i) + adj[i].iter().map(|e| -e.1).sum::<f64>())
+            .collect();
+        let agg: Vec<u32> = (0..n as u32).collect();
+        let row = |i: usize, f: &mut dyn FnMut(usize, f64)| {
+            for &(j, v) in &adj[i] {
+                f(j, v)
+            }
+        };
+        galerkin(n, &diag, &agg, n, row, None)
+    }
+
+    fn check_rows(level: &Csr, what: &str) {
+        let mut worst = 0.0f64;
+        for i in 0..level.n {
+            let mut v = level.b[i] - level.diag[i] * level.x[i];
+            let mut scale = level.b[i].abs() + (level.diag[i] * level.x[i]).abs();
+            level.row(i, &mut |j, a| {
+                v -= a * level.x[j];
+                scale += (a * level.x[j]).abs();
+            });
+            let e = (level.r[i] - v).abs() / scale.max(1e-300);
+            worst = worst.max(e);
+        }
+        assert!(worst < 1e-12, "{what}: worst row error {worst:e}");
+    }
+
+    fn reference_forward(level: &Csr, s: usize) -> Vec<f64> {
+        let n = level.n;
+        let mut x = vec![0.0; n];
+        for i in 0..n {
+            let mut v = level.b[i];
+            for k in level.ptr[i]..level.mid[i] {
+                let j = level.col[k] as usize;
+                if (j >= s) == (i >= s) {
+                    v -= level.val[k] * x[j];
+                }
+            }
+            x[i] = v * level.inv_diag[i];
+        }
+        x
+    }
+
+    fn reference_backward(level: &Csr, s: usize, x0: &[f64]) -> Vec<f64> {
+        let n = level.n;
+        let mut x = x0.to_vec();
+        for i in (0..n).rev() {
+            let mut v = level.b[i];
+            for k in level.ptr[i]..level.ptr[i + 1] {
+                let j = level.col[k] as usize;
+                v -= level.val[k] * if (j >= s) == (i >= s) { x[j] } else { x0[j] };
+            }
+            x[i] = v * level.inv_diag[i];
+        }
+        x
+    }
+
+    fn close(a: &[f64], b: &[f64]) -> bool {
+        let w = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs() / x.abs().max(y.abs()).max(1e-300))
+            .fold(0.0f64, f64::max);
+        w < 1e-9
+    }
+
+    fn exercise(mut level: Csr, name: &str, rng: &mut Lcg) {
+        let n = level.n;
+        let s = level.halves.as_ref().expect("halves").split;
+        let nb = level.halves.as_ref().unwrap().boundary.len();
+        let floored = (0..n)
+            .filter(|&i| level.inv_diag[i] * level.diag[i] != 1.0)
+            .count();
+        println!(
+            "{name}: n {n}, split {s}, {nb} boundary rows, {floored} rows where inv_diag * diag != 1"
         );
+        let b: Vec<f64> = (0..n).map(|_| rng.next() - 0.5).collect();
+        let x0: Vec<f64> = (0..n).map(|_| rng.next() - 0.5).collect();
+        let mut bits = Vec::new();
+        for parallel in [false, true] {
+            level.parallel = parallel;
+            level.b.copy_from_slice(&b);
+            level.x.fill(f64::NAN); // forward must not read old x
+            level.r.fill(f64::NAN);
+            level.forward();
+            let xr = reference_forward(&level, s);
+            assert!(
+                close(&level.x, &xr),
+                "{name}: forward x against the block sweep"
+            );
+            check_rows(&level, &format!("{name} forward p={parallel}"));
+            let fwd = (level.x.clone(), level.r.clone());
+            level.x.copy_from_slice(&x0);
+            level.r.fill(f64::NAN);
+            level.backward(true);
+            let xr = reference_backward(&level, s, &x0);
+            assert!(close(&level.x, &xr), "{name}: backward x");
+            check_rows(&level, &format!("{name} backward p={parallel}"));
+            level.x.copy_from_slice(&x0);
+            level.backward(false);
+            assert!(close(&level.x, &xr), "{name}: backward(false) x");
+            bits.push((fwd, xr));
+        }
+        let eq = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(
+            eq(&bits[0].0 .0, &bits[1].0 .0)
+                && eq(&bits[0].0 .1, &bits[1].0 .1)
+                && eq(&bits[0].1, &bits[1].1)
+        );
+        // transpose
+        let u: Vec<f64> = (0..n).map(|_| rng.next() - 0.5).collect();
+        let v: Vec<f64> = (0..n).map(|_| rng.next() - 0.5).collect();
+        let gap = super::tests::transpose_gap(&mut level, &u, &v);
+        assert!(
+            gap < 1e-10,
+            "{name}: v'Fu and u'Bv differ by {gap:e} relative"
+        );
+    }
+
+    fn random_edges(n: usize, long: usize, rng: &mut Lcg) -> Vec<(usize, usize, f64)> {
+        let mut e = Vec::new();
+        for i in 0..n - 1 {
+            if i % 97 != 5 {
+                e.push((i, i + 1, 10f64.powf(-6.0 * rng.next())));
+            }
+        }
+        for _ in 0..long {
+            let (i, j) = (rng.idx(n), rng.idx(n));
+            e.push((i, j, 10f64.powf(-6.0 * rng.next())));
+        }
+        e
+    }
+
+    #[test]
+    fn long_range_couplings_empty_rows_and_floored_diagonals() {
+        let mut rng = Lcg(12345);
+        let n = 10_000;
+        let mut e = random_edges(n, 3000, &mut rng);
+        // isolate some nodes (empty rows), cut some off with 1e-30 couplings (floored diag)
+        let isolated: Vec<bool> = (0..n).map(|i| i % 501 == 3).collect();
+        let tiny: Vec<bool> = (0..n).map(|i| i % 333 == 7).collect();
+        e.retain(|&(i, j, _)| !isolated[i] && !isolated[j] && !tiny[i] && !tiny[j]);
+        for i in 0..n {
+            if tiny[i] {
+                e.push((i, (i + 5000) % n, 1e-30));
+                e.push((i, (i + 1) % n, 1e-31));
+            }
+        }
+        let level = level_from(n, &e, &|i| if isolated[i] { 0.0 } else { 1e-9 });
+        exercise(level, "random", &mut rng);
+    }
+
+    #[test]
+    fn splits_at_the_ends_no_entries_and_all_boundary_rows() {
+        let mut rng = Lcg(777);
+        let n = 9000;
+        let star0: Vec<_> = (1..n).map(|j| (0, j, 1.0 + rng.next())).collect();
+        exercise(level_from(n, &star0, &|_| 1e-3), "star0", &mut rng);
+        let starn: Vec<_> = (0..n - 1).map(|j| (n - 1, j, 1.0 + rng.next())).collect();
+        exercise(level_from(n, &starn, &|_| 1e-3), "starN", &mut rng);
+        exercise(level_from(n, &[], &|i| (i % 3) as f64), "empty", &mut rng);
+        let bip: Vec<_> = (0..n / 2)
+            .flat_map(|i| [(i, i + n / 2, 1.0), (i, n - 1 - i, 0.5)])
+            .collect();
+        exercise(level_from(n, &bip, &|_| 0.0), "bipartite", &mut rng);
     }
 }
