@@ -17,7 +17,7 @@ supp_limitation2 and supp_limitation3 to all printed digits; the direct solves e
 (2582.367673, 1083.903296, 589.953906), as relief's exact steps under the authors' rule
 (`--solver exact --stop-window 1 --max-iter 150`) do. With the stop window of relief's
 exact mode the direct solves end at 2576.617335 (72 iterations), 25.640968 (83) and
-533.478211 (264), as `--solver exact` does (2576.617339, 25.640968, 533.478212).
+533.478211 (264), as `--solver exact` does (2576.617331, 25.640968, 533.478212).
 """
 
 import sys
