@@ -60,6 +60,12 @@ impl SplitMix64 {
         }
     }
 
+    /// The generator's state: `SplitMix64::new(r.state())` continues `r`'s
+    /// stream exactly (for checkpoints).
+    pub fn state(&self) -> u64 {
+        self.state
+    }
+
     /// The next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {

@@ -36,9 +36,9 @@ pub const DTU_MASK_THRESHOLD: u8 = 127;
 /// of:
 /// - `image/000000.png ...` (IDR) or `image/000.png ...` / `images/...`
 ///   (NeuS): 8-bit RGB, 1600 x 1200 for DTU, read in file-name order;
-/// - `mask/000.png ...`: one per image, in file-name order, 8-bit RGB (or
-///   gray) and anti-aliased: a pixel is inside when its first channel is
-///   above [`DTU_MASK_THRESHOLD`] (127);
+/// - `mask/000.png ...` (optional): one per image, in file-name order,
+///   8-bit RGB (or gray) and anti-aliased: a pixel is inside when its first
+///   channel is above [`DTU_MASK_THRESHOLD`] (127);
 /// - `cameras.npz` (IDR) or `cameras_sphere.npz` (NeuS), with for each view
 ///   `i = 0 .. N-1` (N = 49 or 64 for DTU) `world_mat_i`, a 4 x 4 matrix
 ///   whose first three rows are `P = K [R | t]`, mapping DTU-world points
@@ -63,7 +63,10 @@ pub struct DtuScan {
     /// `downscale`; empty when read without images. At 24 bytes a pixel a
     /// 49-view 1600 x 1200 scan takes 2.3 GB (0.56 GB at `downscale` 2).
     pub images: Vec<Grid<[f64; 3]>>,
-    /// The masks, one per view, at the images' (downscaled) size.
+    /// The masks, one per view, at the images' (downscaled) size; empty
+    /// when the scan has no masks (no `mask/` folder, or the MonoSDF
+    /// layout). Callers that need masks (DTU's evaluation culls with them)
+    /// must check.
     pub masks: Vec<Mask>,
     /// The cameras in the unit-sphere frame, at the (downscaled) image size.
     pub cameras: Vec<Camera>,
@@ -177,7 +180,7 @@ pub(crate) fn list_pngs(dir: &Path) -> Result<Vec<PathBuf>, IoError> {
 }
 
 /// An 8-bit RGB (or RGBA, alpha dropped) image as values in `[0, 1]`.
-fn read_image8(path: &Path) -> Result<Grid<[f64; 3]>, IoError> {
+pub(crate) fn read_image8(path: &Path) -> Result<Grid<[f64; 3]>, IoError> {
     let img = read_png(path)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let to_unit = |p: &[u8]| [0, 1, 2].map(|c| p[c] as f64 / 255.0);
@@ -227,7 +230,7 @@ fn read_dtu_mask(path: &Path) -> Result<Mask, IoError> {
 }
 
 /// The size of a PNG from its header.
-fn png_size(path: &Path) -> Result<(usize, usize), IoError> {
+pub(crate) fn png_size(path: &Path) -> Result<(usize, usize), IoError> {
     let reader = image::ImageReader::open(path).map_err(|e| IoError::read(path, e))?;
     let (w, h) = reader
         .with_guessed_format()
@@ -240,7 +243,7 @@ fn png_size(path: &Path) -> Result<(usize, usize), IoError> {
     Ok((w as usize, h as usize))
 }
 
-fn box_downscale(img: &Grid<[f64; 3]>, f: usize) -> Grid<[f64; 3]> {
+pub(crate) fn box_downscale(img: &Grid<[f64; 3]>, f: usize) -> Grid<[f64; 3]> {
     let n = (f * f) as f64;
     Grid::from_fn(img.width() / f, img.height() / f, |c, r| {
         let mut sum = [0.0; 3];
@@ -267,7 +270,7 @@ fn majority_downscale(mask: &Mask, f: usize) -> Mask {
 }
 
 /// `world_mat_i` and `scale_mat_i` for `i` in `0..n`.
-fn read_cameras(path: &Path, n: usize) -> Result<(Vec<Mat4>, Vec<Mat4>), IoError> {
+pub(crate) fn read_cameras(path: &Path, n: usize) -> Result<(Vec<Mat4>, Vec<Mat4>), IoError> {
     let mut npz = NpzReader::new(read_bytes(path)?, path)?;
     let mut world_mats = Vec::with_capacity(n);
     let mut scale_mats = Vec::with_capacity(n);
@@ -333,9 +336,10 @@ fn read_cameras(path: &Path, n: usize) -> Result<(Vec<Mat4>, Vec<Mat4>), IoError
 
 /// Reads a DTU scan folder in the IDR or NeuS layout (see [`DtuScan`]).
 ///
-/// Images and masks are decoded in parallel. Errors, each naming the file
-/// or folder at fault: no `image/` or `images/` folder, no PNG in it, no
-/// `mask/` folder, a mask count other than the image count (both counts
+/// Images and masks are decoded in parallel. A scan without a `mask/`
+/// folder reads with empty [`DtuScan::masks`]. Errors, each naming the file
+/// or folder at fault: no `image/` or `images/` folder, no PNG in it, a
+/// `mask/` folder whose mask count is not the image count (both counts
 /// named), no `cameras.npz` or `cameras_sphere.npz`, a truncated or corrupt
 /// archive, a missing `world_mat_i` or `scale_mat_i` (the key named), a
 /// matrix of the wrong shape, scale matrices that differ between views, a
@@ -357,12 +361,6 @@ pub fn read_dtu_scan(dir: &Path, opts: &DtuReadOptions) -> Result<DtuScan, IoErr
         ));
     };
     let mask_dir = dir.join(MASK_DIR);
-    if !mask_dir.is_dir() {
-        return Err(dtu_error(
-            &mask_dir,
-            "DTU scan has no mask folder (the IDR and NeuS layouts hold one mask per image)",
-        ));
-    }
     let Some(cameras_path) = CAMERA_FILES
         .iter()
         .map(|f| dir.join(f))
@@ -378,8 +376,13 @@ pub fn read_dtu_scan(dir: &Path, opts: &DtuReadOptions) -> Result<DtuScan, IoErr
     if n == 0 {
         return Err(dtu_error(&image_dir, "DTU image folder holds no PNG files"));
     }
-    let mask_paths = list_pngs(&mask_dir)?;
-    if mask_paths.len() != n {
+    // No mask folder: no masks. A folder must hold one mask per image.
+    let mask_paths = if mask_dir.is_dir() {
+        list_pngs(&mask_dir)?
+    } else {
+        Vec::new()
+    };
+    if mask_dir.is_dir() && mask_paths.len() != n {
         return Err(dtu_error(
             &mask_dir,
             format!(

@@ -24,9 +24,10 @@ fn check_writable(dir: &Path, scan: &DtuScan) -> Result<(), IoError> {
              999.png)"
         ));
     }
+    let with_masks = !scan.masks.is_empty();
     for (what, len) in [
         ("images", scan.images.len()),
-        ("masks", scan.masks.len()),
+        ("masks", if with_masks { scan.masks.len() } else { n }),
         ("scale matrices", scan.scale_mats.len()),
     ] {
         if len != n {
@@ -38,10 +39,8 @@ fn check_writable(dir: &Path, scan: &DtuScan) -> Result<(), IoError> {
         if size.0 == 0 || size.1 == 0 {
             return bad(format!("DTU camera {i} is {} (no pixels)", size_text(size)));
         }
-        for (what, s) in [
-            ("image", scan.images[i].size()),
-            ("mask", scan.masks[i].size()),
-        ] {
+        let mask_size = scan.masks.get(i).map_or(size, |m| m.size());
+        for (what, s) in [("image", scan.images[i].size()), ("mask", mask_size)] {
             if s != size {
                 return bad(format!(
                     "DTU {what} {i} is {} but its camera is {}",
@@ -83,14 +82,16 @@ fn check_no_strays(dir: &Path, names: &[String]) -> Result<(), IoError> {
 
 /// Writes `scan` as an IDR-layout folder at `dir` (created if needed), every
 /// file atomically: `image/000000.png ...` (8-bit RGB, `round(v * 255)`
-/// clamped, NaN as 0), `mask/000.png ...` (8-bit RGB, 0 / 255) and
-/// `cameras.npz` with float64 4 x 4 `world_mat_i` and `scale_mat_i`.
+/// clamped, NaN as 0), `mask/000.png ...` (8-bit RGB, 0 / 255; no `mask/`
+/// folder when `scan.masks` is empty) and `cameras.npz` with float64 4 x 4
+/// `world_mat_i` and `scale_mat_i`.
 ///
 /// The cameras (unit-sphere frame) and the scale matrix are the source of
 /// truth: `world_mat_i` is recomputed by [`dtu_world_mat`], so
 /// `scan.world_mats`, `image_paths`, `name` and `downscale` are not used.
 /// Errors before anything is written: no views or more than 1000, counts or
-/// sizes that disagree with the cameras, scale matrices that differ between
+/// sizes that disagree with the cameras (masks: unless there are none),
+/// scale matrices that differ between
 /// views or are singular, and PNG files already in `image/` or `mask/` that
 /// the scan does not name.
 pub fn write_dtu_scan_idr(dir: &Path, scan: &DtuScan) -> Result<(), IoError> {
@@ -100,9 +101,16 @@ pub fn write_dtu_scan_idr(dir: &Path, scan: &DtuScan) -> Result<(), IoError> {
     let mask_names: Vec<String> = (0..n).map(|i| format!("{i:03}.png")).collect();
     let image_dir = dir.join(IMAGE_DIRS[0]);
     let mask_dir = dir.join(MASK_DIR);
+    let with_masks = !scan.masks.is_empty();
     check_no_strays(&image_dir, &image_names)?;
-    check_no_strays(&mask_dir, &mask_names)?;
-    for d in [&image_dir, &mask_dir] {
+    // Stray masks would also read back (as a count mismatch), masks or not.
+    check_no_strays(&mask_dir, if with_masks { &mask_names } else { &[] })?;
+    let dirs: &[&Path] = if with_masks {
+        &[&image_dir, &mask_dir]
+    } else {
+        &[&image_dir]
+    };
+    for d in dirs {
         std::fs::create_dir_all(d).map_err(|error| IoError::Write {
             path: d.to_path_buf(),
             error,
@@ -117,7 +125,10 @@ pub fn write_dtu_scan_idr(dir: &Path, scan: &DtuScan) -> Result<(), IoError> {
             .flat_map(|p| p.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8))
             .collect();
         write_png_rgb8(&image_dir.join(&image_names[i]), w, h, &rgb)?;
-        let mask: Vec<u8> = scan.masks[i]
+        let Some(mask) = scan.masks.get(i) else {
+            return Ok(());
+        };
+        let mask: Vec<u8> = mask
             .as_slice()
             .iter()
             .flat_map(|&m| [if m { 255 } else { 0 }; 3])

@@ -113,12 +113,22 @@ pub enum IoError {
         /// The file (or folder) at fault.
         path: PathBuf,
     },
-    /// A DTU scan folder (IDR or NeuS layout) or DTU evaluation file is
-    /// inconsistent or incomplete: a missing folder, file or camera array,
-    /// counts or sizes that disagree, a camera that is not a pinhole.
+    /// A DTU scan folder (IDR, NeuS or MonoSDF layout) or DTU evaluation
+    /// file is inconsistent or incomplete: a missing folder, file or camera
+    /// array, counts or sizes that disagree, a camera that is not a pinhole.
     #[error("{problem}: {}", .path.display())]
     Dtu {
         /// The problem, starting with "DTU".
+        problem: String,
+        /// The file (or folder) at fault.
+        path: PathBuf,
+    },
+    /// A folder of per-view files (one per view, named by view index, such
+    /// as predicted normal maps) is incomplete or inconsistent, or one of
+    /// its maps cannot be fitted to its view's image.
+    #[error("{problem}: {}", .path.display())]
+    ViewFiles {
+        /// The problem.
         problem: String,
         /// The file (or folder) at fault.
         path: PathBuf,
@@ -149,6 +159,7 @@ impl IoError {
             | IoError::Mat { path, .. }
             | IoError::Diligent { path, .. }
             | IoError::Dtu { path, .. }
+            | IoError::ViewFiles { path, .. }
             | IoError::BadInput { path, .. } => path,
         }
     }

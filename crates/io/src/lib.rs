@@ -15,7 +15,11 @@
 //! [`write_dtu_scan_idr`], [`DtuScan`]: cameras decomposed from
 //! `cameras.npz` into the unit-sphere frame) and DTU's evaluation files
 //! ([`read_dtu_eval`], [`write_dtu_eval`]: ground-truth points,
-//! observability mask, ground plane).
+//! observability mask, ground plane). MonoSDF's DTU layout
+//! ([`read_monosdf_scan`], [`is_monosdf_scan`]: square crops with
+//! monocular normal predictions), per-view predicted normal maps
+//! ([`read_view_normal_maps`], [`resize_normal_map`]) and 2DGS / 3DGS splat
+//! clouds ([`read_splat_ply`], [`write_splat_ply`], [`SplatCloud`]).
 //!
 //! ```
 //! use relief_geom::{Grid, Mask, NormalFrame};
@@ -55,11 +59,15 @@ mod intrinsics;
 mod mask;
 mod mat;
 mod mesh_files;
+mod monosdf;
 mod normal_files;
 mod normals;
 mod npy;
+mod ply_format;
 mod png;
 mod preview;
+mod prior_normals;
+mod splat_ply;
 mod staging;
 
 pub use atomic::{write_atomic, write_bytes, write_text};
@@ -80,6 +88,10 @@ pub use mask::read_mask;
 pub use mat::{read_mat_array, write_mat_v5, write_mat_v5_vars, MatArray, MatData};
 pub use mesh_files::read_obj;
 pub use mesh_files::{read_ply, write_obj, write_ply};
+pub use monosdf::{
+    is_monosdf_scan, read_monosdf_scan, MONOSDF_CAPTURE_HEIGHT, MONOSDF_CAPTURE_WIDTH,
+    MONOSDF_NORMAL_LENGTH_RANGE,
+};
 pub use normal_files::{NormalFiles, VIEW_FOLDER_NAMES};
 pub use normals::{default_mask, read_normal_map, LoadedNormals, NormalFileFormat};
 pub use npy::{write_npy_f32, write_npy_normals_f32, write_npy_normals_in_frame};
@@ -87,6 +99,10 @@ pub use png::{write_png_gray16, write_png_gray8, write_png_rgb16, write_png_rgb8
 pub use preview::{
     turbo, write_depth_png, write_normal_map_png16, write_normals_png, write_weights_png,
 };
+pub use prior_normals::{
+    read_view_normal_maps, resize_normal_map, MAX_ASPECT_DIFFERENCE, VIEW_NORMAL_EXTENSIONS,
+};
+pub use splat_ply::{read_splat_ply, write_splat_ply, SplatCloud, SPLAT_REST_COUNTS};
 pub use staging::Staging;
 
 #[cfg(test)]

@@ -8,6 +8,7 @@ use relief_geom::TriMesh;
 
 use crate::atomic::write_atomic;
 use crate::error::read_bytes;
+use crate::ply_format::{parse_ply, ply_error, Element, Ply, Property};
 use crate::IoError;
 
 pub(crate) fn check_mesh(path: &Path, mesh: &TriMesh) -> Result<bool, IoError> {
@@ -108,105 +109,6 @@ pub fn write_obj(path: &Path, mesh: &TriMesh) -> Result<(), IoError> {
     })
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Scalar {
-    I8,
-    U8,
-    I16,
-    U16,
-    I32,
-    U32,
-    F32,
-    F64,
-}
-
-impl Scalar {
-    fn parse(name: &str) -> Option<Self> {
-        Some(match name {
-            "char" | "int8" => Scalar::I8,
-            "uchar" | "uint8" => Scalar::U8,
-            "short" | "int16" => Scalar::I16,
-            "ushort" | "uint16" => Scalar::U16,
-            "int" | "int32" => Scalar::I32,
-            "uint" | "uint32" => Scalar::U32,
-            "float" | "float32" => Scalar::F32,
-            "double" | "float64" => Scalar::F64,
-            _ => return None,
-        })
-    }
-
-    fn size(self) -> usize {
-        match self {
-            Scalar::I8 | Scalar::U8 => 1,
-            Scalar::I16 | Scalar::U16 => 2,
-            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
-            Scalar::F64 => 8,
-        }
-    }
-}
-
-#[derive(Debug)]
-enum Property {
-    Scalar(String, Scalar),
-    List(String, Scalar, Scalar),
-}
-
-impl Property {
-    fn name(&self) -> &str {
-        match self {
-            Property::Scalar(n, _) | Property::List(n, _, _) => n,
-        }
-    }
-}
-
-#[derive(Debug)]
-struct Element {
-    name: String,
-    count: usize,
-    properties: Vec<Property>,
-}
-
-#[derive(Clone, Copy, PartialEq)]
-enum Encoding {
-    Ascii,
-    Little,
-    Big,
-}
-
-/// Reads PLY body values one at a time, binary or ASCII.
-struct Body<'a> {
-    encoding: Encoding,
-    bytes: &'a [u8],
-    pos: usize,
-    tokens: std::str::SplitAsciiWhitespace<'a>,
-}
-
-impl Body<'_> {
-    fn next(&mut self, ty: Scalar) -> Option<f64> {
-        if self.encoding == Encoding::Ascii {
-            return self.tokens.next()?.parse::<f64>().ok();
-        }
-        let n = ty.size();
-        let raw = self.bytes.get(self.pos..self.pos + n)?;
-        self.pos += n;
-        let mut b = [0u8; 8];
-        b[..n].copy_from_slice(raw);
-        if self.encoding == Encoding::Big {
-            b[..n].reverse();
-        }
-        Some(match ty {
-            Scalar::I8 => b[0] as i8 as f64,
-            Scalar::U8 => b[0] as f64,
-            Scalar::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
-            Scalar::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
-            Scalar::I32 => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-            Scalar::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-            Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-            Scalar::F64 => f64::from_le_bytes(b),
-        })
-    }
-}
-
 /// Reads a PLY mesh: `binary_little_endian`, `binary_big_endian` or `ascii`;
 /// vertex `x y z` (any scalar type, float or double typically), optional
 /// `nx ny nz`, and faces as a list property `vertex_indices` (or
@@ -216,89 +118,12 @@ impl Body<'_> {
 /// errors.
 pub fn read_ply(path: &Path) -> Result<TriMesh, IoError> {
     let bytes = read_bytes(path)?;
-    let err = |problem: String| IoError::Ply {
-        problem,
-        path: path.to_path_buf(),
-    };
-    if !bytes.starts_with(b"ply\n") && !bytes.starts_with(b"ply\r\n") {
-        return Err(err(
-            "PLY magic line \"ply\" missing (the file is not a PLY mesh)".into(),
-        ));
-    }
-    const END: &[u8] = b"\nend_header";
-    let end = bytes
-        .windows(END.len())
-        .position(|w| w == END)
-        .ok_or_else(|| err("PLY header is truncated (no end_header line)".into()))?
-        + 1;
-    let mut body_start = end + END.len() - 1;
-    while body_start < bytes.len() && bytes[body_start] != b'\n' {
-        body_start += 1;
-    }
-    body_start = (body_start + 1).min(bytes.len());
-    let header = std::str::from_utf8(&bytes[..end])
-        .map_err(|_| err("PLY header is not ASCII text".into()))?;
-
-    let mut encoding = None;
-    let mut elements: Vec<Element> = Vec::new();
-    for (lineno, line) in header.lines().enumerate().skip(1) {
-        let words: Vec<&str> = line.split_ascii_whitespace().collect();
-        let bad = || {
-            err(format!(
-                "PLY header line {} is malformed ({:?})",
-                lineno + 1,
-                line.trim()
-            ))
-        };
-        match words.as_slice() {
-            [] | ["comment", ..] | ["obj_info", ..] => {}
-            ["format", kind, _version] => {
-                encoding = Some(match *kind {
-                    "ascii" => Encoding::Ascii,
-                    "binary_little_endian" => Encoding::Little,
-                    "binary_big_endian" => Encoding::Big,
-                    other => return Err(err(format!("PLY format {other:?} is unknown"))),
-                });
-            }
-            ["element", name, count] => elements.push(Element {
-                name: name.to_string(),
-                count: count.parse().map_err(|_| bad())?,
-                properties: Vec::new(),
-            }),
-            ["property", "list", count_ty, item_ty, name] => {
-                let (Some(c), Some(i)) = (Scalar::parse(count_ty), Scalar::parse(item_ty)) else {
-                    return Err(bad());
-                };
-                elements
-                    .last_mut()
-                    .ok_or_else(bad)?
-                    .properties
-                    .push(Property::List(name.to_string(), c, i));
-            }
-            ["property", ty, name] => {
-                let t = Scalar::parse(ty).ok_or_else(bad)?;
-                elements
-                    .last_mut()
-                    .ok_or_else(bad)?
-                    .properties
-                    .push(Property::Scalar(name.to_string(), t));
-            }
-            _ => return Err(bad()),
-        }
-    }
-    let encoding = encoding.ok_or_else(|| err("PLY header has no format line".into()))?;
-    let body_bytes = &bytes[body_start..];
-    let text = if encoding == Encoding::Ascii {
-        std::str::from_utf8(body_bytes).map_err(|_| err("PLY ASCII body is not text".into()))?
-    } else {
-        ""
-    };
-    let mut body = Body {
-        encoding,
-        bytes: body_bytes,
-        pos: 0,
-        tokens: text.split_ascii_whitespace(),
-    };
+    let err = |problem: String| ply_error(path, problem);
+    let Ply {
+        elements,
+        mut body,
+        body_len,
+    } = parse_ply(&bytes, path)?;
 
     let vertex = elements
         .iter()
@@ -315,7 +140,7 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, IoError> {
     };
 
     // A cap on up-front allocation: every record takes at least one byte.
-    let cap = |count: usize| count.min(body_bytes.len());
+    let cap = |count: usize| count.min(body_len);
     let mut mesh = TriMesh::default();
     let mut values = Vec::new();
     for element in &elements {

@@ -367,6 +367,38 @@ fn missing_camera_key_names_the_key_and_file() {
 }
 
 #[test]
+fn a_scan_without_masks_reads_with_empty_masks() {
+    let (_tmp, dir, scan) = written("no-masks", 4);
+    let with = read_dtu_scan(&dir, &DtuReadOptions::default()).unwrap();
+    std::fs::remove_dir_all(dir.join("mask")).unwrap();
+    for downscale in [1, 2] {
+        let opts = DtuReadOptions {
+            downscale,
+            ..Default::default()
+        };
+        let without = read_dtu_scan(&dir, &opts).unwrap();
+        assert!(without.masks.is_empty());
+        assert_eq!(without.cameras.len(), 4);
+        if downscale == 1 {
+            assert_eq!(
+                (&without.cameras, &without.images),
+                (&with.cameras, &with.images)
+            );
+        }
+    }
+    // Written without masks, a scan has no mask folder and reads back so.
+    let mut bare = scan.clone();
+    bare.masks.clear();
+    let tmp = scratch("no-masks-write");
+    let out = tmp.0.join("scan24");
+    write_dtu_scan_idr(&out, &bare).unwrap();
+    assert!(!out.join("mask").exists());
+    let back = read_dtu_scan(&out, &DtuReadOptions::default()).unwrap();
+    assert!(back.masks.is_empty());
+    assert_eq!(back.images, scan.images);
+}
+
+#[test]
 fn bad_folders_error_clearly() {
     let opts = DtuReadOptions::default();
     // Fewer masks than images: both counts named.
@@ -379,14 +411,10 @@ fn bad_folders_error_clearly() {
         "{msg}"
     );
     ends_with_path(&e, &dir.join("mask"));
-    // No mask folder.
+    // No mask folder: the scan reads, without masks (see
+    // `a_scan_without_masks_reads_with_empty_masks`).
     std::fs::remove_dir_all(dir.join("mask")).unwrap();
-    let e = read_dtu_scan(&dir, &opts).unwrap_err();
-    assert!(
-        e.to_string().starts_with("DTU scan has no mask folder"),
-        "{e}"
-    );
-    ends_with_path(&e, &dir.join("mask"));
+    assert!(read_dtu_scan(&dir, &opts).unwrap().masks.is_empty());
     // No cameras file.
     let (_tmp, dir, _) = written("no-cameras", 2);
     std::fs::remove_file(dir.join("cameras.npz")).unwrap();

@@ -19,6 +19,8 @@ pub enum BenchCommand {
     Diligent(BenchDiligentArgs),
     /// A DTU-style scene: TSDF fusion, marching cubes and DTU-protocol evaluation seconds, and the protocol at scale.
     Dtu(crate::bench_dtu::BenchDtuArgs),
+    /// The surfel training step on a scan: seconds per iteration, forward/backward split, ns per splat-pixel evaluation, peak memory.
+    Surfel(crate::bench_surfel::BenchSurfelArgs),
 }
 
 impl BenchCommand {
@@ -27,6 +29,7 @@ impl BenchCommand {
         match self {
             BenchCommand::Diligent(a) => a.run(),
             BenchCommand::Dtu(a) => a.run(),
+            BenchCommand::Surfel(a) => a.run(),
         }
     }
 }

@@ -150,7 +150,13 @@ impl EvalDtuArgs {
                 self.mesh.display()
             );
         }
-        let (_, scan) = read_scan_geometry(&self.data_dir, self.scan)?;
+        let (folder, scan) = read_scan_geometry(&self.data_dir, self.scan)?;
+        if scan.masks.is_empty() {
+            bail!(
+                "scan has no mask/ folder; the DTU protocol culls the mesh with the views' masks (IDR and NeuS scans hold them): {}",
+                folder.join("mask").display()
+            );
+        }
         let eval_dir = self.eval_dir.as_deref().unwrap_or(&self.data_dir);
         let eval = relief_io::read_dtu_eval(eval_dir, self.scan)?;
         let mesh_unit = match self.mesh_frame {

@@ -7,12 +7,17 @@
 
 mod bench;
 mod bench_dtu;
+mod bench_surfel;
 mod diligent;
+mod dtu;
+mod dtu_mesh;
 mod eval;
 mod eval_dtu;
 mod files;
 mod fuse;
+mod render;
 mod sources;
+mod surfel_files;
 mod synth;
 mod synth_dtu;
 
@@ -33,6 +38,10 @@ enum Command {
     /// Write synthetic data sets.
     #[command(subcommand)]
     Synth(synth::SynthCommand),
+    /// Reconstruct a DTU-layout scan with 2D Gaussian surfels (optionally with a normal prior), mesh it and score it.
+    Dtu(dtu::DtuArgs),
+    /// Render a surfel PLY with a scan's camera (rgb.png, alpha/depth/normal .npy).
+    Render(render::RenderArgs),
     /// Fuse a DTU-layout scan's depth maps into a mesh (TSDF, marching cubes).
     Fuse(fuse::FuseArgs),
     /// Score reconstructions: Chamfer distance, F-score, the DTU protocol.
@@ -48,6 +57,8 @@ fn main() {
     let result = match cli.command {
         Command::Diligent(a) => a.run(),
         Command::Synth(c) => c.run(),
+        Command::Dtu(a) => a.run(),
+        Command::Render(a) => a.run(),
         Command::Fuse(a) => a.run(),
         Command::Eval(c) => c.run(),
         Command::Bench(c) => c.run(),
