@@ -79,17 +79,23 @@ impl BenchSurfelArgs {
         let (mut total, mut fwd, mut bwd, mut loss, mut upd, mut ns) =
             (vec![], vec![], vec![], vec![], vec![], vec![]);
         let mut evals = Vec::new();
+        let mut proj = Vec::new();
+        let mut entries = Vec::new();
+        let mut ns_b = Vec::new();
         let t = Instant::now();
         for _ in 0..self.iterations.max(1) {
             let i = trainer.step(&views)?;
             let f = i.raster.seconds_project + i.raster.seconds_forward;
             total.push(i.seconds);
             fwd.push(f);
+            proj.push(i.raster.seconds_project);
+            entries.push(i.raster.tile_entries as f64);
             bwd.push(i.raster.seconds_backward);
             loss.push(i.seconds_losses);
             upd.push(i.seconds_update);
             evals.push(i.raster.evaluations as f64);
             ns.push(i.raster.seconds_forward * 1e9 / i.raster.evaluations.max(1) as f64);
+            ns_b.push(i.raster.seconds_backward * 1e9 / i.raster.evaluations.max(1) as f64);
         }
         let cam = &loaded.scan.cameras[0];
         println!(

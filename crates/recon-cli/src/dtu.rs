@@ -230,6 +230,9 @@ impl DtuArgs {
         if self.iterations == 0 {
             bail!("--iterations must be at least 1");
         }
+        if self.init_points == 0 {
+            bail!("--init-points must be at least 1");
+        }
         let views = training_views(&loaded);
         let cam = &loaded.scan.cameras[0];
         let has_masks = !loaded.scan.masks.is_empty();
@@ -252,7 +255,48 @@ impl DtuArgs {
         params.lambda_prior = self.prior_weight as relief_surfel::Real;
         params.densify.max_surfels = self.max_surfels;
         let ckpt = self.output.join("checkpoint.bin");
+        let ckpt_options = self.output.join("checkpoint.json");
+        let options = json!({
+            "folder": loaded.folder.canonicalize().unwrap_or(loaded.folder.clone()).display().to_string(),
+            "views": views.len(),
+            "width": cam.width,
+            "height": cam.height,
+            "normals": loaded.prior_source,
+            "iterations": self.iterations,
+            "prior_weight": self.prior_weight,
+            "init_points": self.init_points,
+            "max_surfels": self.max_surfels,
+            "seed": self.seed,
+        });
         let mut trainer = if self.resume {
+            let saved: serde_json::Value = std::fs::read_to_string(&ckpt_options)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok())
+                .with_context(|| {
+                    format!(
+                        "cannot read the options of the checkpoint to resume: {}",
+                        ckpt_options.display()
+                    )
+                })?;
+            if saved != options {
+                let diffs: Vec<String> = options
+                    .as_object()
+                    .expect("object")
+                    .iter()
+                    .filter(|(k, v)| saved.get(k.as_str()) != Some(v))
+                    .map(|(k, v)| {
+                        let was = saved
+                            .get(k.as_str())
+                            .map_or("nothing".to_string(), |w| w.to_string());
+                        format!("--{} was {was}, now {v}", k.replace('_', "-"))
+                    })
+                    .collect();
+                bail!(
+                    "--resume needs the options the checkpoint was made with ({}): {}",
+                    diffs.join("; "),
+                    ckpt.display()
+                );
+            }
             let bytes = std::fs::read(&ckpt).with_context(|| {
                 format!("cannot read the checkpoint to resume: {}", ckpt.display())
             })?;
@@ -266,6 +310,12 @@ impl DtuArgs {
                     ckpt.display()
                 );
             }
+            if state.view_stack.iter().any(|&v| v as usize >= views.len()) {
+                bail!(
+                    "the checkpoint was made on a scan with more views: {}",
+                    ckpt.display()
+                );
+            }
             Trainer::resume(state, params)
         } else {
             let (scene, kept) = init_scene(
@@ -276,7 +326,18 @@ impl DtuArgs {
                     ..InitParams::default()
                 },
             )?;
-            eprintln!("recon dtu: {} initial surfels in the unit sphere ({:.1} % of the ball kept by the masks)", scene.len(), 100.0 * kept);
+            if has_masks {
+                eprintln!(
+                    "recon dtu: {} initial surfels in the unit sphere's visual hull ({:.1} % of the ball kept by the masks)",
+                    scene.len(),
+                    100.0 * kept
+                );
+            } else {
+                eprintln!(
+                    "recon dtu: {} initial surfels in the unit sphere",
+                    scene.len()
+                );
+            }
             Trainer::new(scene, &views, params)?
         };
         std::fs::create_dir_all(&self.output)
@@ -320,9 +381,10 @@ impl DtuArgs {
                 ));
             }
             bar.set_position(info.iteration as u64);
-            if info.iteration % self.checkpoint_every.max(1) == 0
+            if info.iteration.is_multiple_of(self.checkpoint_every.max(1))
                 || info.iteration == self.iterations
             {
+                relief_io::write_text(&ckpt_options, &serde_json::to_string_pretty(&options)?)?;
                 relief_io::write_bytes(&ckpt, &trainer.state.to_bytes())?;
             }
             last = Some(info);
@@ -353,7 +415,13 @@ impl DtuArgs {
         )?;
         let psnr = training_psnr(&mut trainer, &views);
         let agreement = has_masks.then(|| mask_agreement(&fused.mesh_unit, &loaded.scan));
-        let scores = score_mesh(&self.data_dir, &loaded, self.scan, &fused.mesh_unit)?;
+        let scores = match score_mesh(&self.data_dir, &loaded, self.scan, &fused.mesh_unit) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("recon dtu: warning: the mesh could not be scored: {e:#}");
+                Some(json!({ "error": format!("{e:#}") }))
+            }
+        };
         let last = last.unwrap_or_default();
         let report = json!({
             "scan": self.scan,
@@ -407,6 +475,7 @@ impl DtuArgs {
                 .unwrap_or_default(),
             scores
                 .as_ref()
+                .filter(|s| s.get("chamfer").is_some())
                 .map(|s| format!(
                     "; DTU accuracy {:.3} mm completeness {:.3} mm chamfer {:.3} mm",
                     s["accuracy"].as_f64().unwrap_or(f64::NAN),

@@ -55,9 +55,33 @@ pub fn refuse_inside(output: &Path, protected: &[PathBuf]) -> Result<()> {
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let Ok(parent) = parent.canonicalize() else {
+    // The nearest existing ancestor, canonicalised, with the folders still
+    // to be created appended (a new output folder inside the data is refused
+    // on the first run too).
+    let mut existing = parent.to_path_buf();
+    let mut missing = Vec::new();
+    while !existing.exists() {
+        match (
+            existing.file_name().map(|n| n.to_owned()),
+            existing.parent(),
+        ) {
+            (Some(name), Some(up)) => {
+                missing.push(name);
+                existing = if up.as_os_str().is_empty() {
+                    PathBuf::from(".")
+                } else {
+                    up.to_path_buf()
+                };
+            }
+            _ => return Ok(()),
+        }
+    }
+    let Ok(mut parent) = existing.canonicalize() else {
         return Ok(());
     };
+    for name in missing.iter().rev() {
+        parent.push(name);
+    }
     for dir in protected {
         if let Ok(d) = dir.canonicalize() {
             if parent.starts_with(&d) {
@@ -98,6 +122,7 @@ mod tests {
         std::fs::write(dir.join("a.npy"), b"x").unwrap();
         assert!(view_files(&dir, &["npy"], "depth maps").is_err());
         assert!(refuse_inside(&dir.join("m.ply"), std::slice::from_ref(&dir)).is_err());
+        assert!(refuse_inside(&dir.join("new/deeper/m.ply"), std::slice::from_ref(&dir)).is_err());
         assert!(refuse_inside(
             &std::env::temp_dir().join("m.ply"),
             std::slice::from_ref(&dir)

@@ -65,9 +65,9 @@ impl RenderArgs {
         let n = loaded.scan.cameras.len();
         let Some(camera) = loaded.scan.cameras.get(self.view) else {
             bail!(
-                "view {} does not exist: the scan has views 0..{}: {}",
+                "view {} does not exist: the scan has views 0 to {}: {}",
                 self.view,
-                n,
+                n - 1,
                 loaded.folder.display()
             );
         };

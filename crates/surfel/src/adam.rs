@@ -3,6 +3,8 @@
 //! for the bias correction (as PyTorch's per-tensor step: surfels added by
 //! densification start with zero moments).
 
+use rayon::prelude::*;
+
 use crate::scene::{retain_by, SceneGrad, SurfelScene, SH_COEFFS};
 use crate::Real;
 
@@ -96,69 +98,68 @@ impl AdamState {
         let c1 = 1.0 - a.beta1.powi(t);
         let c2 = 1.0 - a.beta2.powi(t);
         let (m, v) = (&mut self.m, &mut self.v);
-        for k in 0..scene.len() {
-            for i in 0..3 {
-                update(
-                    &mut scene.positions[k][i],
-                    grad.positions[k][i],
-                    &mut m.positions[k][i],
-                    &mut v.positions[k][i],
-                    lr.position,
-                    a,
-                    c1,
-                    c2,
-                );
-            }
-            for i in 0..2 {
-                update(
-                    &mut scene.log_scales[k][i],
-                    grad.log_scales[k][i],
-                    &mut m.log_scales[k][i],
-                    &mut v.log_scales[k][i],
-                    lr.log_scale,
-                    a,
-                    c1,
-                    c2,
-                );
-            }
-            for i in 0..4 {
-                update(
-                    &mut scene.rotations[k][i],
-                    grad.rotations[k][i],
-                    &mut m.rotations[k][i],
-                    &mut v.rotations[k][i],
-                    lr.rotation,
-                    a,
-                    c1,
-                    c2,
-                );
-            }
-            update(
-                &mut scene.opacity_logits[k],
-                grad.opacity_logits[k],
-                &mut m.opacity_logits[k],
-                &mut v.opacity_logits[k],
-                lr.opacity,
-                a,
-                c1,
-                c2,
-            );
-            for c in 0..SH_COEFFS {
-                let r = if c == 0 { lr.sh_dc } else { lr.sh_rest };
-                for ch in 0..3 {
-                    update(
-                        &mut scene.sh[k][c][ch],
-                        grad.sh[k][c][ch],
-                        &mut m.sh[k][c][ch],
-                        &mut v.sh[k][c][ch],
-                        r,
-                        a,
-                        c1,
-                        c2,
-                    );
+        // One parallel pass per parameter array (element-wise: the same bits
+        // on any number of threads).
+        let run = |p: &mut [Real], g: &[Real], m: &mut [Real], v: &mut [Real], lr: Real| {
+            (p, g, m, v)
+                .into_par_iter()
+                .with_min_len(4096)
+                .for_each(|(p, &g, m, v)| update(p, g, m, v, lr, a, c1, c2));
+        };
+        run(
+            scene.positions.as_flattened_mut(),
+            grad.positions.as_flattened(),
+            m.positions.as_flattened_mut(),
+            v.positions.as_flattened_mut(),
+            lr.position,
+        );
+        run(
+            scene.log_scales.as_flattened_mut(),
+            grad.log_scales.as_flattened(),
+            m.log_scales.as_flattened_mut(),
+            v.log_scales.as_flattened_mut(),
+            lr.log_scale,
+        );
+        run(
+            scene.rotations.as_flattened_mut(),
+            grad.rotations.as_flattened(),
+            m.rotations.as_flattened_mut(),
+            v.rotations.as_flattened_mut(),
+            lr.rotation,
+        );
+        run(
+            &mut scene.opacity_logits,
+            &grad.opacity_logits,
+            &mut m.opacity_logits,
+            &mut v.opacity_logits,
+            lr.opacity,
+        );
+        // SH: the DC coefficient (first 3 of each surfel's 48) at its own rate.
+        (
+            scene.sh.par_iter_mut(),
+            grad.sh.par_iter(),
+            m.sh.par_iter_mut(),
+            v.sh.par_iter_mut(),
+        )
+            .into_par_iter()
+            .with_min_len(256)
+            .for_each(|(p, g, m, v)| {
+                for c in 0..SH_COEFFS {
+                    let r = if c == 0 { lr.sh_dc } else { lr.sh_rest };
+                    for ch in 0..3 {
+                        update(
+                            &mut p[c][ch],
+                            g[c][ch],
+                            &mut m[c][ch],
+                            &mut v[c][ch],
+                            r,
+                            a,
+                            c1,
+                            c2,
+                        );
+                    }
                 }
-            }
-        }
+            });
     }
 
     /// Keeps the moments of the surfels kept by [`SurfelScene::retain`].

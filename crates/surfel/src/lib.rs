@@ -1,8 +1,42 @@
 #![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 //! 2D Gaussian surfels (Huang et al., "2D Gaussian Splatting for
-//! Geometrically Accurate Radiance Fields", SIGGRAPH 2024) on the CPU.
+//! Geometrically Accurate Radiance Fields", SIGGRAPH 2024) on the CPU, with
+//! the normal prior of the StableNormal author's 2DGS fork. Pure
+//! computation: scenes, views and images in memory, no files.
 //!
-//! Work in progress: see the module docs.
+//! - [`SurfelScene`]: the surfels' raw parameters in structure-of-arrays
+//!   form (f32; f64 with the `f64` feature, for the finite-difference
+//!   tests), and [`SceneGrad`], a gradient of the same shape.
+//! - [`Rasteriser`] and its CPU implementation [`CpuRasteriser`]: a
+//!   [`View`] of a scene as a [`Frame`] (colour, alpha, depth, median depth,
+//!   normal, distortion), and the hand-written backward pass from
+//!   [`PixelGrads`] to a [`SceneGrad`].
+//! - [`loss`]: every image loss with its gradient; [`Trainer`]: one 2DGS
+//!   iteration at a time (losses, Adam, densification), from
+//!   [`init::init_scene`]'s random start; [`TrainState`] as bytes for
+//!   checkpoints.
+//!
+//! ```
+//! use relief_surfel::scene::{logit, SH_COEFFS};
+//! use relief_surfel::{CpuRasteriser, Pinhole, Rasteriser, Real, SurfelScene, View};
+//!
+//! // One surfel facing a camera at the origin, 2 units away, opacity 0.6,
+//! // scale 0.2 (4 px at a focal length of 40 px).
+//! let mut scene = SurfelScene::default();
+//! scene.push([0.0, 0.0, 2.0], [(0.2 as Real).ln(); 2], [1.0, 0.0, 0.0, 0.0], logit(0.6), [[0.0; 3]; SH_COEFFS]);
+//! let view = View {
+//!     intrinsics: Pinhole { fx: 40.0, fy: 40.0, cx: 20.0, cy: 15.0 },
+//!     rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+//!     translation: [0.0; 3],
+//!     width: 41,
+//!     height: 31,
+//! };
+//! let frame = CpuRasteriser::new().forward(&scene, &view, 0, [0.0; 3]).clone();
+//! // Alpha is the opacity at the centre and o·e^(-1/2) one sigma away.
+//! assert!((frame.alpha[15 * 41 + 20] - 0.6).abs() < 1e-5);
+//! assert!((frame.alpha[15 * 41 + 24] - 0.6 * (-0.5 as Real).exp()).abs() < 1e-5);
+//! assert!((frame.depth_median[15 * 41 + 20] - 2.0).abs() < 1e-5);
+//! ```
 
 pub mod adam;
 pub mod checkpoint;
@@ -66,6 +100,9 @@ pub enum SurfelError {
         /// Pixels given.
         got: usize,
     },
+    /// A saved training state that does not fit the views.
+    #[error("{0}")]
+    BadState(String),
     /// Training diverged.
     #[error("{0} is not finite (training diverged)")]
     NotFinite(String),

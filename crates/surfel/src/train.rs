@@ -324,6 +324,12 @@ impl Trainer {
         let it = self.state.iteration + 1;
         let p = self.params.clone();
         let vi = self.next_view(views.len());
+        if vi >= views.len() {
+            return Err(SurfelError::BadState(format!(
+                "the saved view order names view {vi}, but there are {} views",
+                views.len()
+            )));
+        }
         let tv = &views[vi];
         let view = tv.view;
         let (w, h) = (view.width, view.height);

@@ -9,7 +9,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::bin::{TileBins, TILE};
-use super::hit::hit;
+use super::hit::{hit_in_row, row_setup};
 use super::{ndc_depth, Frame, PixelGrads, RasterCounts, Rasteriser, ViewStats};
 use crate::project::{project, project_backward, Splat, SplatGrad};
 use crate::scene::{SceneGrad, SurfelScene};
@@ -32,6 +32,242 @@ struct PixelState {
     wsum: Real,
     m1: Real,
     m2: Real,
+}
+
+/// One tile's per-pixel compositing state (local index `(y - y0) * TILE + (x - x0)`).
+struct TileAcc {
+    t: [Real; TILE * TILE],
+    c: [[Real; 3]; TILE * TILE],
+    n: [[Real; 3]; TILE * TILE],
+    wsum: [Real; TILE * TILE],
+    zsum: [Real; TILE * TILE],
+    m1: [Real; TILE * TILE],
+    m2: [Real; TILE * TILE],
+    d: [Real; TILE * TILE],
+    zmed: [Real; TILE * TILE],
+    median: [u32; TILE * TILE],
+    done: [u32; TILE * TILE],
+}
+
+impl Default for TileAcc {
+    fn default() -> Self {
+        Self {
+            t: [1.0; TILE * TILE],
+            c: [[0.0; 3]; TILE * TILE],
+            n: [[0.0; 3]; TILE * TILE],
+            wsum: [0.0; TILE * TILE],
+            zsum: [0.0; TILE * TILE],
+            m1: [0.0; TILE * TILE],
+            m2: [0.0; TILE * TILE],
+            d: [0.0; TILE * TILE],
+            zmed: [0.0; TILE * TILE],
+            median: [u32::MAX; TILE * TILE],
+            done: [u32::MAX; TILE * TILE],
+        }
+    }
+}
+
+/// Composites one tile front to back, splat by splat over the pixels of
+/// its screen box (each pixel sees its splats in list order, as a
+/// per-pixel loop would); returns the splat-pixel evaluations.
+fn composite_tile(
+    splats: &[Splat],
+    list: &[u32],
+    [x0, y0, x1, y1]: [usize; 4],
+    a: &mut TileAcc,
+) -> u64 {
+    *a = TileAcc::default();
+    let mut active = (x1 - x0) * (y1 - y0);
+    let mut evals = 0u64;
+    for (pos, &k) in list.iter().enumerate() {
+        let s = &splats[k as usize];
+        let [bx0, by0, bx1, by1] = s.bbox.map(|v| v as usize);
+        let (rx0, rx1) = (bx0.max(x0), bx1.min(x1));
+        let (ry0, ry1) = (by0.max(y0), by1.min(y1));
+        for y in ry0..ry1 {
+            let row = row_setup(s, y as Real);
+            for x in rx0..rx1 {
+                let l = (y - y0) * TILE + (x - x0);
+                if a.done[l] != u32::MAX {
+                    continue;
+                }
+                evals += 1;
+                let Some(hv) = hit_in_row(s, &row, x as Real) else {
+                    continue;
+                };
+                let t = a.t[l];
+                let t_next = t * (1.0 - hv.alpha);
+                if t_next < MIN_TRANSMITTANCE {
+                    a.done[l] = pos as u32;
+                    active -= 1;
+                    continue;
+                }
+                let wi = hv.alpha * t;
+                let (m, _) = ndc_depth(hv.z);
+                a.d[l] += wi * (m * m * a.wsum[l] + a.m2[l] - 2.0 * m * a.m1[l]);
+                a.wsum[l] += wi;
+                a.m1[l] += wi * m;
+                a.m2[l] += wi * m * m;
+                a.zsum[l] += wi * hv.z;
+                for ch in 0..3 {
+                    a.c[l][ch] += wi * s.colour[ch];
+                    a.n[l][ch] += wi * s.normal[ch];
+                }
+                if t > 0.5 {
+                    a.median[l] = pos as u32;
+                    a.zmed[l] = hv.z;
+                }
+                a.t[l] = t_next;
+            }
+        }
+        if active == 0 {
+            break;
+        }
+    }
+    for v in a.done.iter_mut() {
+        if *v == u32::MAX {
+            *v = list.len() as u32;
+        }
+    }
+    evals
+}
+
+/// One tile's per-pixel state for the backward pass.
+struct TileBack {
+    st: [PixelState; TILE * TILE],
+    d_c: [[Real; 3]; TILE * TILE],
+    d_n: [[Real; 3]; TILE * TILE],
+    d_a: [Real; TILE * TILE],
+    d_d: [Real; TILE * TILE],
+    d_dist: [Real; TILE * TILE],
+    d_med: [Real; TILE * TILE],
+    behind: [Real; TILE * TILE],
+    t_after: [Real; TILE * TILE],
+}
+
+impl Default for TileBack {
+    fn default() -> Self {
+        Self {
+            st: [PixelState::default(); TILE * TILE],
+            d_c: [[0.0; 3]; TILE * TILE],
+            d_n: [[0.0; 3]; TILE * TILE],
+            d_a: [0.0; TILE * TILE],
+            d_d: [0.0; TILE * TILE],
+            d_dist: [0.0; TILE * TILE],
+            d_med: [0.0; TILE * TILE],
+            behind: [0.0; TILE * TILE],
+            t_after: [0.0; TILE * TILE],
+        }
+    }
+}
+
+/// The backward pass of one tile, splat by splat back to front over the
+/// pixels of each screen box; splat `pos`'s gradient goes to `out[pos]`.
+fn backward_tile(
+    splats: &[Splat],
+    list: &[u32],
+    [x0, y0, x1, y1]: [usize; 4],
+    p: &mut TileBack,
+    out: &mut [SplatGrad],
+) {
+    for pos in (0..list.len()).rev() {
+        let s = &splats[list[pos] as usize];
+        let [bx0, by0, bx1, by1] = s.bbox.map(|v| v as usize);
+        let (rx0, rx1) = (bx0.max(x0), bx1.min(x1));
+        let (ry0, ry1) = (by0.max(y0), by1.min(y1));
+        let mut acc = SplatGrad::default();
+        let t = &s.t;
+        for y in ry0..ry1 {
+            let yf = y as Real;
+            let row = row_setup(s, yf);
+            for x in rx0..rx1 {
+                let l = (y - y0) * TILE + (x - x0);
+                let st = p.st[l];
+                if pos as u32 >= st.n_done {
+                    continue;
+                }
+                let xf = x as Real;
+                let Some(hv) = hit_in_row(s, &row, xf) else {
+                    continue;
+                };
+                let d_c = p.d_c[l];
+                let d_n = p.d_n[l];
+                let d_d = p.d_d[l];
+                let d_dist = p.d_dist[l];
+                let a = hv.alpha;
+                let t_i = p.t_after[l] / (1.0 - a);
+                p.t_after[l] = t_i;
+                let wi = a * t_i;
+                let (m, dm_dz) = ndc_depth(hv.z);
+                let gw = m * m * st.wsum - 2.0 * m * st.m1 + st.m2;
+                let f_eff = d_c[0] * s.colour[0]
+                    + d_c[1] * s.colour[1]
+                    + d_c[2] * s.colour[2]
+                    + p.d_a[l]
+                    + d_d * hv.z
+                    + d_n[0] * s.normal[0]
+                    + d_n[1] * s.normal[1]
+                    + d_n[2] * s.normal[2]
+                    + d_dist * gw;
+                let behind = p.behind[l];
+                let d_alpha = t_i * (f_eff - behind);
+                p.behind[l] = a * f_eff + (1.0 - a) * behind;
+                for ch in 0..3 {
+                    acc.colour[ch] += wi * d_c[ch];
+                    acc.normal[ch] += wi * d_n[ch];
+                }
+                let mut dz = wi * d_d + d_dist * 2.0 * wi * (m * st.wsum - st.m1) * dm_dz;
+                if pos as u32 == st.median {
+                    dz += p.d_med[l];
+                }
+                let mut d_rho = 0.0;
+                if !hv.capped {
+                    acc.opacity += d_alpha * hv.g;
+                    d_rho = -0.5 * a * d_alpha;
+                }
+                // z = u T_w0 + v T_w1 + T_w2 on both branches.
+                let mut du = dz * t[2][0];
+                let mut dv = dz * t[2][1];
+                acc.t[2][0] += dz * hv.u;
+                acc.t[2][1] += dz * hv.v;
+                acc.t[2][2] += dz;
+                if hv.disk {
+                    du += d_rho * 2.0 * hv.u;
+                    dv += d_rho * 2.0 * hv.v;
+                } else {
+                    let inv = 1.0 / t[2][2];
+                    let (xc, yc) = (s.centre_px[0], s.centre_px[1]);
+                    let dxc = d_rho * 4.0 * (xc - xf);
+                    let dyc = d_rho * 4.0 * (yc - yf);
+                    acc.t[0][2] += dxc * inv;
+                    acc.t[1][2] += dyc * inv;
+                    acc.t[2][2] -= (dxc * xc + dyc * yc) * inv;
+                }
+                let inv = 1.0 / hv.q2;
+                let dq = [du * inv, dv * inv, -(du * hv.u + dv * hv.v) * inv];
+                // q = h_x × h_y.
+                let (hx, hy) = (hv.hx, hv.hy);
+                let dhx = [
+                    hy[1] * dq[2] - hy[2] * dq[1],
+                    hy[2] * dq[0] - hy[0] * dq[2],
+                    hy[0] * dq[1] - hy[1] * dq[0],
+                ];
+                let dhy = [
+                    dq[1] * hx[2] - dq[2] * hx[1],
+                    dq[2] * hx[0] - dq[0] * hx[2],
+                    dq[0] * hx[1] - dq[1] * hx[0],
+                ];
+                for j in 0..3 {
+                    acc.t[0][j] -= dhx[j];
+                    acc.t[1][j] -= dhy[j];
+                    acc.t[2][j] += xf * dhx[j] + yf * dhy[j];
+                }
+                acc.centre_stat[0] -= dhx[2];
+                acc.centre_stat[1] -= dhy[2];
+            }
+        }
+        out[pos] = acc;
+    }
 }
 
 /// The CPU [`Rasteriser`]; holds its buffers between calls.
@@ -100,69 +336,30 @@ impl Rasteriser for CpuRasteriser {
             .enumerate()
             .map(|(ty, (rgb, alpha, dsum, dmed, normal, dist, state))| {
                 let mut evals = 0u64;
-                let y_end = ((ty + 1) * TILE).min(h);
+                let mut acc = TileAcc::default();
+                let (y0, y1) = (ty * TILE, ((ty + 1) * TILE).min(h));
                 for tx in 0..bins.tiles_x {
                     let list = bins.tile(ty * bins.tiles_x + tx);
-                    let x_end = ((tx + 1) * TILE).min(w);
-                    for y in ty * TILE..y_end {
-                        for x in tx * TILE..x_end {
-                            let i = (y - ty * TILE) * w + x;
-                            let (xf, yf) = (x as Real, y as Real);
-                            let mut t = 1.0;
-                            let mut c = [0.0; 3];
-                            let mut n = [0.0; 3];
-                            let (mut wsum, mut zsum, mut m1, mut m2, mut d) =
-                                (0.0, 0.0, 0.0, 0.0, 0.0);
-                            let mut median = u32::MAX;
-                            let mut zmed = 0.0;
-                            let mut done = list.len() as u32;
-                            for (pos, &k) in list.iter().enumerate() {
-                                let s = &splats[k as usize];
-                                let [x0, y0, x1, y1] = s.bbox;
-                                if (x as u32) < x0
-                                    || (x as u32) >= x1
-                                    || (y as u32) < y0
-                                    || (y as u32) >= y1
-                                {
-                                    continue;
-                                }
-                                evals += 1;
-                                let Some(hv) = hit(s, xf, yf) else { continue };
-                                let t_next = t * (1.0 - hv.alpha);
-                                if t_next < MIN_TRANSMITTANCE {
-                                    done = pos as u32;
-                                    break;
-                                }
-                                let wi = hv.alpha * t;
-                                let (m, _) = ndc_depth(hv.z);
-                                d += wi * (m * m * wsum + m2 - 2.0 * m * m1);
-                                wsum += wi;
-                                m1 += wi * m;
-                                m2 += wi * m * m;
-                                zsum += wi * hv.z;
-                                for ch in 0..3 {
-                                    c[ch] += wi * s.colour[ch];
-                                    n[ch] += wi * s.normal[ch];
-                                }
-                                if t > 0.5 {
-                                    median = pos as u32;
-                                    zmed = hv.z;
-                                }
-                                t = t_next;
-                            }
-                            rgb[i] = [0, 1, 2].map(|ch| c[ch] + t * background[ch]);
-                            alpha[i] = wsum;
-                            dsum[i] = zsum;
-                            dmed[i] = zmed;
-                            normal[i] = n;
-                            dist[i] = d;
+                    let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                    evals += composite_tile(splats, list, [x0, y0, x1, y1], &mut acc);
+                    for y in y0..y1 {
+                        for x in x0..x1 {
+                            let l = (y - y0) * TILE + (x - x0);
+                            let i = (y - y0) * w + x;
+                            let t = acc.t[l];
+                            rgb[i] = [0, 1, 2].map(|ch| acc.c[l][ch] + t * background[ch]);
+                            alpha[i] = acc.wsum[l];
+                            dsum[i] = acc.zsum[l];
+                            dmed[i] = acc.zmed[l];
+                            normal[i] = acc.n[l];
+                            dist[i] = acc.d[l];
                             state[i] = PixelState {
                                 t_final: t,
-                                n_done: done,
-                                median,
-                                wsum,
-                                m1,
-                                m2,
+                                n_done: acc.done[l],
+                                median: acc.median[l],
+                                wsum: acc.wsum[l],
+                                m1: acc.m1[l],
+                                m2: acc.m2[l],
                             };
                         }
                     }
@@ -221,113 +418,32 @@ impl Rasteriser for CpuRasteriser {
         let bg = self.background;
         chunks.par_iter_mut().enumerate().for_each(|(ty, slots)| {
             let row_base = bins.offsets[ty * bins.tiles_x];
-            let y_end = ((ty + 1) * TILE).min(h);
+            let (y0, y1) = (ty * TILE, ((ty + 1) * TILE).min(h));
+            let mut px = TileBack::default();
             for tx in 0..bins.tiles_x {
                 let t_id = ty * bins.tiles_x + tx;
                 let list = bins.tile(t_id);
                 let local =
                     &mut slots[bins.offsets[t_id] - row_base..bins.offsets[t_id + 1] - row_base];
-                let x_end = ((tx + 1) * TILE).min(w);
-                for y in ty * TILE..y_end {
-                    for x in tx * TILE..x_end {
+                let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                for y in y0..y1 {
+                    for x in x0..x1 {
+                        let l = (y - y0) * TILE + (x - x0);
                         let i = y * w + x;
                         let st = state[i];
-                        let (xf, yf) = (x as Real, y as Real);
-                        let d_c = g.rgb[i];
-                        let d_a = g.alpha[i];
-                        let d_d = g.depth_sum[i];
-                        let d_n = g.normal[i];
-                        let d_dist = g.distortion[i];
-                        let d_med = g.depth_median[i];
-                        // The normalised value behind the current surfel.
-                        let mut behind = d_c[0] * bg[0] + d_c[1] * bg[1] + d_c[2] * bg[2];
-                        let mut t_after = st.t_final;
-                        for pos in (0..st.n_done as usize).rev() {
-                            let s = &splats[list[pos] as usize];
-                            let [x0, y0, x1, y1] = s.bbox;
-                            if (x as u32) < x0
-                                || (x as u32) >= x1
-                                || (y as u32) < y0
-                                || (y as u32) >= y1
-                            {
-                                continue;
-                            }
-                            let Some(hv) = hit(s, xf, yf) else { continue };
-                            let a = hv.alpha;
-                            let t_i = t_after / (1.0 - a);
-                            t_after = t_i;
-                            let wi = a * t_i;
-                            let (m, dm_dz) = ndc_depth(hv.z);
-                            let gw = m * m * st.wsum - 2.0 * m * st.m1 + st.m2;
-                            let f_eff = d_c[0] * s.colour[0]
-                                + d_c[1] * s.colour[1]
-                                + d_c[2] * s.colour[2]
-                                + d_a
-                                + d_d * hv.z
-                                + d_n[0] * s.normal[0]
-                                + d_n[1] * s.normal[1]
-                                + d_n[2] * s.normal[2]
-                                + d_dist * gw;
-                            let d_alpha = t_i * (f_eff - behind);
-                            behind = a * f_eff + (1.0 - a) * behind;
-                            let out = &mut local[pos];
-                            for ch in 0..3 {
-                                out.colour[ch] += wi * d_c[ch];
-                                out.normal[ch] += wi * d_n[ch];
-                            }
-                            let mut dz =
-                                wi * d_d + d_dist * 2.0 * wi * (m * st.wsum - st.m1) * dm_dz;
-                            if pos as u32 == st.median {
-                                dz += d_med;
-                            }
-                            let mut d_rho = 0.0;
-                            if !hv.capped {
-                                out.opacity += d_alpha * hv.g;
-                                d_rho = -0.5 * a * d_alpha;
-                            }
-                            let t = &s.t;
-                            // z = u T_w0 + v T_w1 + T_w2 on both branches.
-                            let mut du = dz * t[2][0];
-                            let mut dv = dz * t[2][1];
-                            out.t[2][0] += dz * hv.u;
-                            out.t[2][1] += dz * hv.v;
-                            out.t[2][2] += dz;
-                            if hv.disk {
-                                du += d_rho * 2.0 * hv.u;
-                                dv += d_rho * 2.0 * hv.v;
-                            } else {
-                                let inv = 1.0 / t[2][2];
-                                let (xc, yc) = (s.centre_px[0], s.centre_px[1]);
-                                let dxc = d_rho * 4.0 * (xc - xf);
-                                let dyc = d_rho * 4.0 * (yc - yf);
-                                out.t[0][2] += dxc * inv;
-                                out.t[1][2] += dyc * inv;
-                                out.t[2][2] -= (dxc * xc + dyc * yc) * inv;
-                            }
-                            let inv = 1.0 / hv.q2;
-                            let dq = [du * inv, dv * inv, -(du * hv.u + dv * hv.v) * inv];
-                            // q = h_x × h_y.
-                            let (hx, hy) = (hv.hx, hv.hy);
-                            let dhx = [
-                                hy[1] * dq[2] - hy[2] * dq[1],
-                                hy[2] * dq[0] - hy[0] * dq[2],
-                                hy[0] * dq[1] - hy[1] * dq[0],
-                            ];
-                            let dhy = [
-                                dq[1] * hx[2] - dq[2] * hx[1],
-                                dq[2] * hx[0] - dq[0] * hx[2],
-                                dq[0] * hx[1] - dq[1] * hx[0],
-                            ];
-                            for j in 0..3 {
-                                out.t[0][j] -= dhx[j];
-                                out.t[1][j] -= dhy[j];
-                                out.t[2][j] += xf * dhx[j] + yf * dhy[j];
-                            }
-                            out.centre_stat[0] -= dhx[2];
-                            out.centre_stat[1] -= dhy[2];
-                        }
+                        px.st[l] = st;
+                        px.d_c[l] = g.rgb[i];
+                        px.d_n[l] = g.normal[i];
+                        px.d_a[l] = g.alpha[i];
+                        px.d_d[l] = g.depth_sum[i];
+                        px.d_dist[l] = g.distortion[i];
+                        px.d_med[l] = g.depth_median[i];
+                        px.behind[l] =
+                            g.rgb[i][0] * bg[0] + g.rgb[i][1] * bg[1] + g.rgb[i][2] * bg[2];
+                        px.t_after[l] = st.t_final;
                     }
                 }
+                backward_tile(splats, list, [x0, y0, x1, y1], &mut px, local);
             }
         });
         self.splat_grads.clear();

@@ -92,3 +92,95 @@ pub fn hit(s: &Splat, x: Real, y: Real) -> Option<Hit> {
         z,
     })
 }
+
+/// What [`hit_in_row`] shares along one pixel row of one splat: `h_y` is
+/// constant along a row and `h_x` linear in x, so the homogeneous
+/// intersection is `q(x) = x (T_w × h_y) - T_u × h_y`.
+#[derive(Clone, Copy, Debug)]
+pub struct RowSetup {
+    /// `h_y = y T_w - T_v`.
+    pub hy: [Real; 3],
+    qa: [Real; 3],
+    qb: [Real; 3],
+    /// `2 (y_c - y)²`.
+    dy2: Real,
+}
+
+#[inline(always)]
+fn cross(a: [Real; 3], b: [Real; 3]) -> [Real; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// The row setup of splat `s` at pixel row `y`.
+#[inline(always)]
+pub fn row_setup(s: &Splat, y: Real) -> RowSetup {
+    let t = &s.t;
+    let hy = [
+        y * t[2][0] - t[1][0],
+        y * t[2][1] - t[1][1],
+        y * t[2][2] - t[1][2],
+    ];
+    let qa = cross(t[2], hy);
+    let qb = cross(t[0], hy).map(|v| -v);
+    let dy = s.centre_px[1] - y;
+    RowSetup {
+        hy,
+        qa,
+        qb,
+        dy2: 2.0 * dy * dy,
+    }
+}
+
+/// [`hit`] at pixel `(x, y)` through the row setup of row `y`: the same
+/// tests and quantities, with `q` from the row's linear form.
+#[inline(always)]
+pub fn hit_in_row(s: &Splat, r: &RowSetup, x: Real) -> Option<Hit> {
+    let q2 = x * r.qa[2] + r.qb[2];
+    if q2 == 0.0 {
+        return None;
+    }
+    let inv = 1.0 / q2;
+    let u = (x * r.qa[0] + r.qb[0]) * inv;
+    let v = (x * r.qa[1] + r.qb[1]) * inv;
+    let rho3 = u * u + v * v;
+    let dx = s.centre_px[0] - x;
+    let rho2 = 2.0 * dx * dx + r.dy2;
+    let disk = rho3 <= rho2;
+    let rho = if disk { rho3 } else { rho2 };
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    if !(rho <= s.rho_cut) {
+        return None;
+    }
+    let t = &s.t;
+    let z = u * t[2][0] + v * t[2][1] + t[2][2];
+    if z < NEAR {
+        return None;
+    }
+    let g = (-0.5 * rho).exp();
+    let a = s.opacity * g;
+    if a < MIN_ALPHA {
+        return None;
+    }
+    let capped = a > MAX_ALPHA;
+    let hx = [
+        x * t[2][0] - t[0][0],
+        x * t[2][1] - t[0][1],
+        x * t[2][2] - t[0][2],
+    ];
+    Some(Hit {
+        u,
+        v,
+        q2,
+        hx,
+        hy: r.hy,
+        disk,
+        g,
+        alpha: if capped { MAX_ALPHA } else { a },
+        capped,
+        z,
+    })
+}
