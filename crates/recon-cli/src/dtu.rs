@@ -56,6 +56,9 @@ pub struct DtuArgs {
     /// Largest surfel count densification may reach.
     #[arg(long, default_value_t = 300_000)]
     pub max_surfels: usize,
+    /// Train the first F of the iterations at half the resolution (as the StableNormal author's 2DGS fork trains at lower resolutions first); 0 trains at full size throughout.
+    #[arg(long, default_value_t = 0.3)]
+    pub progressive: f64,
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -234,6 +237,18 @@ impl DtuArgs {
             bail!("--init-points must be at least 1");
         }
         let views = training_views(&loaded);
+        if !(0.0..=1.0).contains(&self.progressive) {
+            bail!(
+                "--progressive must be a fraction in [0, 1], got {}",
+                self.progressive
+            );
+        }
+        let half_until = (self.progressive * self.iterations as f64).round() as usize;
+        let half: Vec<TrainView> = if half_until > 0 {
+            views.iter().map(|v| v.downscaled(2)).collect()
+        } else {
+            Vec::new()
+        };
         let cam = &loaded.scan.cameras[0];
         let has_masks = !loaded.scan.masks.is_empty();
         eprintln!(
@@ -267,6 +282,7 @@ impl DtuArgs {
             "init_points": self.init_points,
             "max_surfels": self.max_surfels,
             "seed": self.seed,
+            "progressive": self.progressive,
         });
         let mut trainer = if self.resume {
             let saved: serde_json::Value = std::fs::read_to_string(&ckpt_options)
@@ -361,7 +377,12 @@ impl DtuArgs {
         let mut seconds_losses = 0.0;
         let mut seconds_update = 0.0;
         for _ in start_it..self.iterations {
-            let info = trainer.step(&views)?;
+            let now = if trainer.state.iteration < half_until {
+                &half
+            } else {
+                &views
+            };
+            let info = trainer.step(now)?;
             seconds_forward += info.raster.seconds_project + info.raster.seconds_forward;
             seconds_backward += info.raster.seconds_backward;
             seconds_losses += info.seconds_losses;
@@ -437,6 +458,7 @@ impl DtuArgs {
             "iterations": self.iterations,
             "resumed_from": start_it,
             "seed": self.seed,
+            "half_resolution_until": half_until,
             "seconds_training": train_seconds,
             "seconds_per_iteration": train_seconds / trained.max(1) as f64,
             "seconds_forward": seconds_forward,

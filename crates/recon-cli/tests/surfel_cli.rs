@@ -589,3 +589,70 @@ fn the_report_names_the_normal_prior() {
             != std::fs::read(auto.join("point_cloud.ply")).unwrap()
     );
 }
+
+/// The prior's worth at a tiny scale (the full-size numbers are in the
+/// README): the bunny at 120 x 90 over 16 views, 600 iterations from 5,000
+/// surfels. GT normals as the prior must lower the DTU Chamfer by at least
+/// 3 % against no prior, and 5° noisy predicted normals (the synthetic
+/// scan's `normal_pred/`) must still lower it. Measured when written
+/// (2026-12-20): none 2.293 mm, GT 2.085 mm (-9 %).
+#[test]
+fn a_good_normal_prior_lowers_the_chamfer_distance() {
+    let dir = Scratch::new("surfel-prior-worth");
+    let data = dir.0.join("data");
+    let bunny = common::shared("data/stanford-bunny/stanford-bunny.obj");
+    ok(recon(&[
+        "synth",
+        "dtu",
+        "-o",
+        s(&data),
+        "--mesh",
+        s(&bunny),
+        "--scan",
+        SCAN,
+        "--width",
+        "120",
+        "--height",
+        "90",
+        "--views",
+        "16",
+        "--gt-spacing-mm",
+        "1",
+        "--noise-deg",
+        "5",
+    ]));
+    let gt = data.join("scan1/normal");
+    let chamfer = |name: &str, normals: &str| {
+        let out = dir.0.join(name);
+        let args = [
+            "--iterations",
+            "600",
+            "--init-points",
+            "5000",
+            "-q",
+            "--normals",
+            normals,
+        ];
+        let run = dtu(&data, &out, &args, &[]);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        num(&report(&out)["dtu"], "chamfer")
+    };
+    let none = chamfer("none", "none");
+    let with_gt = chamfer("gt", s(&gt));
+    let noisy = chamfer("noisy", "auto");
+    eprintln!(
+        "chamfer: no prior {none:.3} mm, GT prior {with_gt:.3} mm, 5° noisy prior {noisy:.3} mm"
+    );
+    assert!(
+        with_gt < 0.97 * none,
+        "GT prior {with_gt} mm against no prior {none} mm"
+    );
+    assert!(
+        noisy < none,
+        "5° noisy prior {noisy} mm against no prior {none} mm"
+    );
+}

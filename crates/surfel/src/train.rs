@@ -580,3 +580,113 @@ fn check_views(views: &[TrainView]) -> Result<(), SurfelError> {
     }
     Ok(())
 }
+
+impl TrainView {
+    /// The view at `1/factor` of its size, for progressive-resolution
+    /// training: colours box-filtered over `factor x factor` blocks
+    /// (trailing rows and columns dropped), a mask pixel inside when a
+    /// strict majority of its block is, prior normals averaged and
+    /// renormalised (NaN if any of the block is), intrinsics so that block
+    /// centres keep their rays (`c' = (c - (f - 1) / 2) / f`).
+    pub fn downscaled(&self, factor: usize) -> TrainView {
+        let f = factor.max(1);
+        let (w, h) = (self.view.width, self.view.height);
+        let (w2, h2) = (w / f, h / f);
+        let block =
+            |x: usize, y: usize| (0..f * f).map(move |k| (y * f + k / f) * w + x * f + k % f);
+        let n = (f * f) as Real;
+        let mut image = Vec::with_capacity(w2 * h2);
+        let mut mask = self.mask.as_ref().map(|_| Vec::with_capacity(w2 * h2));
+        let mut prior = self.prior.as_ref().map(|_| Vec::with_capacity(w2 * h2));
+        for y in 0..h2 {
+            for x in 0..w2 {
+                let mut c = [0.0; 3];
+                for i in block(x, y) {
+                    for ch in 0..3 {
+                        c[ch] += self.image[i][ch] / n;
+                    }
+                }
+                image.push(c);
+                if let (Some(out), Some(m)) = (mask.as_mut(), self.mask.as_ref()) {
+                    let inside = block(x, y).filter(|&i| m[i]).count();
+                    out.push(2 * inside > f * f);
+                }
+                if let (Some(out), Some(p)) = (prior.as_mut(), self.prior.as_ref()) {
+                    let mut s = [0.0 as Real; 3];
+                    for i in block(x, y) {
+                        for ch in 0..3 {
+                            s[ch] += p[i][ch];
+                        }
+                    }
+                    let len = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+                    out.push(if len.is_finite() && len > 0.0 {
+                        s.map(|v| v / len)
+                    } else {
+                        [Real::NAN; 3]
+                    });
+                }
+            }
+        }
+        let k = self.view.intrinsics;
+        let fr = f as Real;
+        let shift = (fr - 1.0) / 2.0;
+        let view = View {
+            intrinsics: crate::Pinhole {
+                fx: k.fx / fr,
+                fy: k.fy / fr,
+                cx: (k.cx - shift) / fr,
+                cy: (k.cy - shift) / fr,
+            },
+            width: w2,
+            height: h2,
+            ..self.view
+        };
+        TrainView {
+            view,
+            image,
+            mask,
+            prior,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_downscaled_view_keeps_block_centres_on_their_rays() {
+        let view = View {
+            intrinsics: crate::Pinhole {
+                fx: 100.0,
+                fy: 90.0,
+                cx: 40.3,
+                cy: 29.7,
+            },
+            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            translation: [0.0; 3],
+            width: 81,
+            height: 60,
+        };
+        let n = view.pixels();
+        let tv = TrainView {
+            view,
+            image: (0..n)
+                .map(|i| [(i % 81) as Real, (i / 81) as Real, 1.0])
+                .collect(),
+            mask: Some((0..n).map(|i| i % 81 < 40).collect()),
+            prior: Some(vec![[0.0, 0.6, -0.8]; n]),
+        };
+        let d = tv.downscaled(2);
+        assert_eq!((d.view.width, d.view.height), (40, 30));
+        // Block (3, 5) covers columns 6-7 and rows 10-11: its centre (6.5, 10.5).
+        let k = d.view.intrinsics;
+        let ray = [(3.0 - k.cx) / k.fx, (5.0 - k.cy) / k.fy];
+        let full = [(6.5 - 40.3) / 100.0, (10.5 - 29.7) / 90.0];
+        assert!((ray[0] - full[0]).abs() < 1e-6 && (ray[1] - full[1]).abs() < 1e-6);
+        assert_eq!(d.image[5 * 40 + 3], [6.5, 10.5, 1.0]);
+        let m = d.mask.as_ref().unwrap();
+        assert!(m[19] && !m[20], "columns 38-39 are inside, 40-41 outside");
+        assert!((d.prior.as_ref().unwrap()[0][1] - 0.6).abs() < 1e-6);
+    }
+}

@@ -185,36 +185,46 @@ fn a_plane_tiled_by_opaque_surfels_renders_its_exact_depth_and_normal() {
 }
 
 #[test]
-fn the_row_form_of_the_intersection_equals_the_direct_one() {
+fn the_row_form_of_the_intersection_equals_the_direct_one_within_the_row_span() {
     use relief_surfel::raster::{hit_in_row, row_setup};
-    let scene = small_scene(8, 5);
-    let view = turned_view(40, 30, 35.0, 0.3, 0.0);
-    let mut r = CpuRasteriser::new();
-    r.forward(&scene, &view, 0, [0.0; 3]);
     let mut compared = 0;
-    for s in r.splats().iter().filter(|s| s.visible) {
-        for y in 0..30 {
-            let row = row_setup(s, y as Real);
-            for x in 0..40 {
-                let (a, b) = (hit(s, x as Real, y as Real), hit_in_row(s, &row, x as Real));
-                match (a, b) {
-                    (Some(a), Some(b)) => {
-                        let e = (a.u - b.u)
-                            .abs()
-                            .max((a.v - b.v).abs())
-                            .max((a.alpha - b.alpha).abs());
-                        assert!(e < 1e3 * tol(), "({x}, {y}): {a:?} vs {b:?}");
-                        assert_eq!(a.disk, b.disk);
-                        compared += 1;
+    for seed in 1..40 {
+        let scene = small_scene(8, seed);
+        let view = turned_view(40, 30, 35.0, 0.3, 0.0);
+        let mut r = CpuRasteriser::new();
+        r.forward(&scene, &view, 0, [0.0; 3]);
+        for s in r.splats().iter().filter(|s| s.visible) {
+            for y in 0..30 {
+                let row = row_setup(s, y as Real);
+                let (lo, hi) = relief_surfel::raster::clip_span(row.span, 0, 40);
+                for x in 0..40 {
+                    if let Some(h) = hit(s, x as Real, y as Real) {
+                        assert!(
+                            x >= lo && x < hi,
+                            "({x}, {y}) hits (alpha {}) outside the row span {lo}..{hi}",
+                            h.alpha
+                        );
                     }
-                    (None, None) => {}
-                    // Rounding may move a pixel across the 1/255 cut.
-                    (Some(h), None) | (None, Some(h)) => {
-                        assert!(h.alpha < 2.0 / 255.0, "({x}, {y}): {h:?}")
+                    let (a, b) = (hit(s, x as Real, y as Real), hit_in_row(s, &row, x as Real));
+                    match (a, b) {
+                        (Some(a), Some(b)) => {
+                            let e = (a.u - b.u)
+                                .abs()
+                                .max((a.v - b.v).abs())
+                                .max((a.alpha - b.alpha).abs());
+                            assert!(e < 1e3 * tol(), "({x}, {y}): {a:?} vs {b:?}");
+                            assert_eq!(a.disk, b.disk);
+                            compared += 1;
+                        }
+                        (None, None) => {}
+                        // Rounding may move a pixel across the 1/255 cut.
+                        (Some(h), None) | (None, Some(h)) => {
+                            assert!(h.alpha < 2.0 / 255.0, "({x}, {y}): {h:?}")
+                        }
                     }
                 }
             }
         }
     }
-    assert!(compared > 100, "{compared}");
+    assert!(compared > 1000, "{compared}");
 }

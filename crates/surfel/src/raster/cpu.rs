@@ -9,7 +9,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::bin::{TileBins, TILE};
-use super::hit::{hit_in_row, row_setup};
+use super::hit::{clip_span, hit_in_row, row_setup};
 use super::{ndc_depth, Frame, PixelGrads, RasterCounts, Rasteriser, ViewStats};
 use crate::project::{project, project_backward, Splat, SplatGrad};
 use crate::scene::{SceneGrad, SurfelScene};
@@ -86,7 +86,8 @@ fn composite_tile(
         let (ry0, ry1) = (by0.max(y0), by1.min(y1));
         for y in ry0..ry1 {
             let row = row_setup(s, y as Real);
-            for x in rx0..rx1 {
+            let (cx0, cx1) = clip_span(row.span, rx0, rx1);
+            for x in cx0..cx1 {
                 let l = (y - y0) * TILE + (x - x0);
                 if a.done[l] != u32::MAX {
                     continue;
@@ -180,7 +181,8 @@ fn backward_tile(
         for y in ry0..ry1 {
             let yf = y as Real;
             let row = row_setup(s, yf);
-            for x in rx0..rx1 {
+            let (cx0, cx1) = clip_span(row.span, rx0, rx1);
+            for x in cx0..cx1 {
                 let l = (y - y0) * TILE + (x - x0);
                 let st = p.st[l];
                 if pos as u32 >= st.n_done {

@@ -104,6 +104,9 @@ pub struct RowSetup {
     qb: [Real; 3],
     /// `2 (y_c - y)²`.
     dy2: Real,
+    /// Columns outside `span[0]..=span[1]` cannot contribute (a superset
+    /// of the row's pixels with `min(ρ_3D, ρ_2D) ≤ ρ_cut`; may be empty).
+    pub span: [Real; 2],
 }
 
 #[inline(always)]
@@ -127,12 +130,74 @@ pub fn row_setup(s: &Splat, y: Real) -> RowSetup {
     let qa = cross(t[2], hy);
     let qb = cross(t[0], hy).map(|v| -v);
     let dy = s.centre_px[1] - y;
+    let dy2 = 2.0 * dy * dy;
     RowSetup {
         hy,
         qa,
         qb,
-        dy2: 2.0 * dy * dy,
+        dy2,
+        span: row_span(s, qa, qb, dy2),
     }
+}
+
+/// The columns of a row where a splat can pass the `ρ ≤ ρ_cut` test: the
+/// union of the disk's interval (`q_0² + q_1² ≤ ρ_cut q_2²`, a quadratic in
+/// x) and the low-pass filter's (`2 (x_c - x)² + dy2 ≤ ρ_cut`), widened by
+/// a pixel each way against rounding. Where the disk's set is not an
+/// interval (a surfel seen nearly edge-on), everything.
+fn row_span(s: &Splat, qa: [Real; 3], qb: [Real; 3], dy2: Real) -> [Real; 2] {
+    let r2 = s.rho_cut;
+    let everything = [Real::NEG_INFINITY, Real::INFINITY];
+    // The low-pass interval.
+    let lp = (r2 - dy2) * 0.5;
+    let low_pass = (lp >= 0.0).then(|| {
+        let h = lp.sqrt();
+        [s.centre_px[0] - h, s.centre_px[0] + h]
+    });
+    let a = qa[0] * qa[0] + qa[1] * qa[1] - r2 * qa[2] * qa[2];
+    let b = 2.0 * (qa[0] * qb[0] + qa[1] * qb[1] - r2 * qa[2] * qb[2]);
+    let c = qb[0] * qb[0] + qb[1] * qb[1] - r2 * qb[2] * qb[2];
+    let scale = qa[0].abs().max(qa[1].abs()).max(qa[2].abs()).powi(2) * (1.0 + r2);
+    let disk = if a > 1e-3 * scale {
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 {
+            None
+        } else {
+            let root = disc.sqrt();
+            Some([(-b - root) / (2.0 * a), (-b + root) / (2.0 * a)])
+        }
+    } else {
+        Some(everything)
+    };
+    let span = match (disk, low_pass) {
+        (None, None) => return [1.0, -1.0],
+        (Some(d), None) | (None, Some(d)) => [d[0] - 1.0, d[1] + 1.0],
+        (Some(d), Some(l)) => [d[0].min(l[0]) - 1.0, d[1].max(l[1]) + 1.0],
+    };
+    if span[0].is_nan() || span[1].is_nan() {
+        everything
+    } else {
+        span
+    }
+}
+
+/// The columns `x0..x1` within `lo..hi` that `span` allows.
+#[inline(always)]
+pub fn clip_span(span: [Real; 2], lo: usize, hi: usize) -> (usize, usize) {
+    if !(span[0] <= span[1]) {
+        return (lo, lo);
+    }
+    let a = if span[0] > lo as Real {
+        (span[0].floor() as usize).clamp(lo, hi)
+    } else {
+        lo
+    };
+    let b = if span[1] < hi as Real {
+        (span[1].ceil() as usize + 1).clamp(a, hi)
+    } else {
+        hi
+    };
+    (a, b)
 }
 
 /// [`hit`] at pixel `(x, y)` through the row setup of row `y`: the same

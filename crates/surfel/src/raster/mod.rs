@@ -17,7 +17,7 @@ mod hit;
 
 pub use bin::{TileBins, TILE};
 pub use cpu::CpuRasteriser;
-pub use hit::{hit, hit_in_row, row_setup, Hit, RowSetup};
+pub use hit::{clip_span, hit, hit_in_row, row_setup, Hit, RowSetup};
 
 use crate::scene::{SceneGrad, SurfelScene};
 use crate::view::View;
