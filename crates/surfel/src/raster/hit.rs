@@ -184,7 +184,7 @@ fn row_span(s: &Splat, qa: [Real; 3], qb: [Real; 3], dy2: Real) -> [Real; 2] {
 /// The columns `x0..x1` within `lo..hi` that `span` allows.
 #[inline(always)]
 pub fn clip_span(span: [Real; 2], lo: usize, hi: usize) -> (usize, usize) {
-    if !(span[0] <= span[1]) {
+    if span[0].is_nan() || span[1].is_nan() || span[0] > span[1] {
         return (lo, lo);
     }
     let a = if span[0] > lo as Real {
