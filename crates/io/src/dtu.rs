@@ -229,6 +229,54 @@ fn read_dtu_mask(path: &Path) -> Result<Mask, IoError> {
     Ok(Grid::from_vec(w, h, inside).expect("decoder size"))
 }
 
+/// A scan's decoded images and their common full-resolution size.
+pub(crate) type ScanImages = (Vec<Grid<[f64; 3]>>, (usize, usize));
+
+/// The images of a scan (box-downscaled by `f`, or only their sizes when
+/// `load_images` is false, then the list is empty), read in parallel, and
+/// their common full-resolution size; an error names an image of another
+/// size.
+pub(crate) fn read_scan_images(
+    image_paths: &[PathBuf],
+    f: usize,
+    load_images: bool,
+) -> Result<ScanImages, IoError> {
+    let n = image_paths.len();
+    type Decoded = Result<((usize, usize), Option<Grid<[f64; 3]>>), IoError>;
+    let decoded: Vec<Decoded> = image_paths
+        .par_iter()
+        .map(|p| {
+            if load_images {
+                let img = read_image8(p)?;
+                let size = img.size();
+                Ok((size, Some(if f > 1 { box_downscale(&img, f) } else { img })))
+            } else {
+                Ok((png_size(p)?, None))
+            }
+        })
+        .collect();
+    let mut images = Vec::with_capacity(if load_images { n } else { 0 });
+    let mut size = (0, 0);
+    for (i, result) in decoded.into_iter().enumerate() {
+        let (s, img) = result?;
+        if i == 0 {
+            size = s;
+        } else if s != size {
+            return Err(dtu_error(
+                &image_paths[i],
+                format!(
+                    "DTU image is {} but {} is {}; a scan's images share one size",
+                    size_text(s),
+                    file_name(&image_paths[0]),
+                    size_text(size)
+                ),
+            ));
+        }
+        images.extend(img);
+    }
+    Ok((images, size))
+}
+
 /// The size of a PNG from its header.
 pub(crate) fn png_size(path: &Path) -> Result<(usize, usize), IoError> {
     let reader = image::ImageReader::open(path).map_err(|e| IoError::read(path, e))?;
@@ -406,38 +454,7 @@ pub fn read_dtu_scan(dir: &Path, opts: &DtuReadOptions) -> Result<DtuScan, IoErr
         })
         .collect::<Result<Vec<_>, _>>()?;
 
-    type Decoded = Result<((usize, usize), Option<Grid<[f64; 3]>>), IoError>;
-    let decoded: Vec<Decoded> = image_paths
-        .par_iter()
-        .map(|p| {
-            if opts.load_images {
-                let img = read_image8(p)?;
-                let size = img.size();
-                Ok((size, Some(if f > 1 { box_downscale(&img, f) } else { img })))
-            } else {
-                Ok((png_size(p)?, None))
-            }
-        })
-        .collect();
-    let mut images = Vec::with_capacity(if opts.load_images { n } else { 0 });
-    let mut size = (0, 0);
-    for (i, result) in decoded.into_iter().enumerate() {
-        let (s, img) = result?;
-        if i == 0 {
-            size = s;
-        } else if s != size {
-            return Err(dtu_error(
-                &image_paths[i],
-                format!(
-                    "DTU image is {} but {} is {}; a scan's images share one size",
-                    size_text(s),
-                    file_name(&image_paths[0]),
-                    size_text(size)
-                ),
-            ));
-        }
-        images.extend(img);
-    }
+    let (images, size) = read_scan_images(&image_paths, f, opts.load_images)?;
     if size.0 / f == 0 || size.1 / f == 0 {
         return Err(dtu_error(
             &image_paths[0],

@@ -10,8 +10,7 @@ use relief_geom::{decompose_projection, mat34_mul_mat4, mat4_top_rows, Camera, G
 use relief_geom::{NormalMap, Rigid3};
 
 use crate::dtu::{
-    box_downscale, dtu_error, png_size, read_cameras, read_image8, size_text, DtuReadOptions,
-    DtuScan, CAMERA_FILES, IMAGE_DIRS,
+    dtu_error, read_cameras, size_text, DtuReadOptions, DtuScan, CAMERA_FILES, IMAGE_DIRS,
 };
 use crate::error::{file_name, folder_name, read_bytes};
 use crate::npy::{read_npy_bytes, shape_text};
@@ -190,38 +189,7 @@ pub fn read_monosdf_scan(
     let image_paths: Vec<PathBuf> = files.iter().map(|(_, p)| p.clone()).collect();
     let (world_mats, scale_mats) = read_cameras(&cameras_path, n)?;
 
-    type Decoded = Result<((usize, usize), Option<Grid<[f64; 3]>>), IoError>;
-    let decoded: Vec<Decoded> = image_paths
-        .par_iter()
-        .map(|p| {
-            if options.load_images {
-                let img = read_image8(p)?;
-                let size = img.size();
-                Ok((size, Some(if f > 1 { box_downscale(&img, f) } else { img })))
-            } else {
-                Ok((png_size(p)?, None))
-            }
-        })
-        .collect();
-    let mut images = Vec::with_capacity(if options.load_images { n } else { 0 });
-    let mut size = (0, 0);
-    for (i, result) in decoded.into_iter().enumerate() {
-        let (s, img) = result?;
-        if i == 0 {
-            size = s;
-        } else if s != size {
-            return Err(dtu_error(
-                &image_paths[i],
-                format!(
-                    "DTU image is {} but {} is {}; a scan's images share one size",
-                    size_text(s),
-                    file_name(&image_paths[0]),
-                    size_text(size)
-                ),
-            ));
-        }
-        images.extend(img);
-    }
+    let (images, size) = crate::dtu::read_scan_images(&image_paths, f, options.load_images)?;
     if size.0 != size.1 {
         return Err(dtu_error(
             &image_paths[0],

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::Result;
-use relief_geom::{mat4_apply_point, Grid, Mat4, TriMesh};
+use relief_geom::{Grid, TriMesh};
 use relief_io::DtuScan;
 use relief_mesh::{TsdfParams, TsdfVolume};
 use relief_metrics::DtuParams;
@@ -60,19 +60,6 @@ pub fn fuse_views(trainer: &mut Trainer, scan: &DtuScan) -> Result<Fused> {
     Ok(Fused {
         mesh_unit: relief_mesh::largest_component(&mesh),
     })
-}
-
-/// `mesh` mapped through `m` (positions only).
-pub fn to_mm(mesh: &TriMesh, m: &Mat4) -> TriMesh {
-    TriMesh {
-        positions: mesh
-            .positions
-            .iter()
-            .map(|&p| mat4_apply_point(m, p))
-            .collect(),
-        normals: Vec::new(),
-        triangles: mesh.triangles.clone(),
-    }
 }
 
 /// The unit normal map of a frame (camera frame, NaN where alpha < 0.5).

@@ -100,7 +100,8 @@ pub fn read_scan_geometry(dir: &Path, n: u32) -> Result<(PathBuf, DtuScan)> {
     Ok((folder, scan))
 }
 
-fn transform(mesh: &TriMesh, m: &Mat4) -> TriMesh {
+/// `mesh`'s positions mapped through `m` (normals dropped).
+pub fn transform(mesh: &TriMesh, m: &Mat4) -> TriMesh {
     TriMesh {
         positions: mesh
             .positions

@@ -185,8 +185,8 @@ fn a_plane_tiled_by_opaque_surfels_renders_its_exact_depth_and_normal() {
 }
 
 #[test]
-fn the_row_form_of_the_intersection_equals_the_direct_one_within_the_row_span() {
-    use relief_surfel::raster::{hit_in_row, row_setup};
+fn the_row_form_of_the_intersection_equals_the_cross_product_within_the_row_span() {
+    use relief_surfel::raster::{clip_span, hit_in_row, row_setup};
     let mut compared = 0;
     for seed in 1..40 {
         let scene = small_scene(8, seed);
@@ -194,34 +194,38 @@ fn the_row_form_of_the_intersection_equals_the_direct_one_within_the_row_span() 
         let mut r = CpuRasteriser::new();
         r.forward(&scene, &view, 0, [0.0; 3]);
         for s in r.splats().iter().filter(|s| s.visible) {
+            let t = &s.t;
             for y in 0..30 {
                 let row = row_setup(s, y as Real);
-                let (lo, hi) = relief_surfel::raster::clip_span(row.span, 0, 40);
+                let (lo, hi) = clip_span(row.span, 0, 40);
                 for x in 0..40 {
-                    if let Some(h) = hit(s, x as Real, y as Real) {
-                        assert!(
-                            x >= lo && x < hi,
-                            "({x}, {y}) hits (alpha {}) outside the row span {lo}..{hi}",
-                            h.alpha
-                        );
-                    }
-                    let (a, b) = (hit(s, x as Real, y as Real), hit_in_row(s, &row, x as Real));
-                    match (a, b) {
-                        (Some(a), Some(b)) => {
-                            let e = (a.u - b.u)
-                                .abs()
-                                .max((a.v - b.v).abs())
-                                .max((a.alpha - b.alpha).abs());
-                            assert!(e < 1e3 * tol(), "({x}, {y}): {a:?} vs {b:?}");
-                            assert_eq!(a.disk, b.disk);
-                            compared += 1;
-                        }
-                        (None, None) => {}
-                        // Rounding may move a pixel across the 1/255 cut.
-                        (Some(h), None) | (None, Some(h)) => {
-                            assert!(h.alpha < 2.0 / 255.0, "({x}, {y}): {h:?}")
-                        }
-                    }
+                    let Some(h) = hit_in_row(s, &row, x as Real) else {
+                        continue;
+                    };
+                    assert!(
+                        x >= lo && x < hi,
+                        "({x}, {y}) hits (alpha {}) outside the row span {lo}..{hi}",
+                        h.alpha
+                    );
+                    // The paper's form: q = (x T_w - T_u) × (y T_w - T_v).
+                    let (xf, yf) = (x as f64, y as f64);
+                    let hx: [f64; 3] = [0, 1, 2].map(|j| xf * t[2][j] as f64 - t[0][j] as f64);
+                    let hy: [f64; 3] = [0, 1, 2].map(|j| yf * t[2][j] as f64 - t[1][j] as f64);
+                    let q = [
+                        hx[1] * hy[2] - hx[2] * hy[1],
+                        hx[2] * hy[0] - hx[0] * hy[2],
+                        hx[0] * hy[1] - hx[1] * hy[0],
+                    ];
+                    let (u, v) = (q[0] / q[2], q[1] / q[2]);
+                    let e = (u - h.u as f64).abs().max((v - h.v as f64).abs())
+                        / (1.0 + u.abs().max(v.abs()));
+                    assert!(
+                        e < 1e3 * tol() as f64,
+                        "({x}, {y}): row form ({}, {}), cross product ({u}, {v})",
+                        h.u,
+                        h.v
+                    );
+                    compared += 1;
                 }
             }
         }

@@ -37,60 +37,7 @@ pub struct Hit {
 /// (no intersection, nearer than [`NEAR`], alpha below 1/255).
 #[inline(always)]
 pub fn hit(s: &Splat, x: Real, y: Real) -> Option<Hit> {
-    let t = &s.t;
-    let hx = [
-        x * t[2][0] - t[0][0],
-        x * t[2][1] - t[0][1],
-        x * t[2][2] - t[0][2],
-    ];
-    let hy = [
-        y * t[2][0] - t[1][0],
-        y * t[2][1] - t[1][1],
-        y * t[2][2] - t[1][2],
-    ];
-    let q = [
-        hx[1] * hy[2] - hx[2] * hy[1],
-        hx[2] * hy[0] - hx[0] * hy[2],
-        hx[0] * hy[1] - hx[1] * hy[0],
-    ];
-    if q[2] == 0.0 {
-        return None;
-    }
-    let inv = 1.0 / q[2];
-    let u = q[0] * inv;
-    let v = q[1] * inv;
-    let rho3 = u * u + v * v;
-    let dx = s.centre_px[0] - x;
-    let dy = s.centre_px[1] - y;
-    let rho2 = 2.0 * (dx * dx + dy * dy);
-    let disk = rho3 <= rho2;
-    let rho = if disk { rho3 } else { rho2 };
-    #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    if !(rho <= s.rho_cut) {
-        return None; // o e^(-ρ/2) < 1/255 (also rejects NaN)
-    }
-    let z = u * t[2][0] + v * t[2][1] + t[2][2];
-    if z < NEAR {
-        return None;
-    }
-    let g = (-0.5 * rho).exp();
-    let a = s.opacity * g;
-    if a < MIN_ALPHA {
-        return None;
-    }
-    let capped = a > MAX_ALPHA;
-    Some(Hit {
-        u,
-        v,
-        q2: q[2],
-        hx,
-        hy,
-        disk,
-        g,
-        alpha: if capped { MAX_ALPHA } else { a },
-        capped,
-        z,
-    })
+    hit_in_row(s, &row_setup(s, y), x)
 }
 
 /// What [`hit_in_row`] shares along one pixel row of one splat: `h_y` is
@@ -200,8 +147,8 @@ pub fn clip_span(span: [Real; 2], lo: usize, hi: usize) -> (usize, usize) {
     (a, b)
 }
 
-/// [`hit`] at pixel `(x, y)` through the row setup of row `y`: the same
-/// tests and quantities, with `q` from the row's linear form.
+/// The hit at pixel `(x, y)` through the row setup of row `y` (`q` from
+/// the row's linear form); [`hit`] in one call.
 #[inline(always)]
 pub fn hit_in_row(s: &Splat, r: &RowSetup, x: Real) -> Option<Hit> {
     let q2 = x * r.qa[2] + r.qb[2];
