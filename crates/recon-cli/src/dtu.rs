@@ -88,6 +88,10 @@ pub struct LoadedScan {
     pub priors: Vec<Option<NormalMap>>,
     /// Where the priors came from.
     pub prior_source: String,
+    /// The scan's own predicted normals (whatever the prior), for scoring.
+    pub scan_priors: Option<Vec<Option<NormalMap>>>,
+    /// Where those came from.
+    pub scan_prior_source: Option<String>,
 }
 
 /// The scan folder for `scan` under `dir`, with the error a user needs.
@@ -157,26 +161,30 @@ pub fn load_scan(
     };
     let n = scan_data.cameras.len();
     let (w, h) = (scan_data.cameras[0].width, scan_data.cameras[0].height);
+    // The scan's own predicted normals, if it has any: the `auto` prior, and
+    // what every run's rendered normals are compared with.
+    let own: Option<(Vec<Option<NormalMap>>, String)> = if let Some(p) = own_priors {
+        let count = p.iter().filter(|m| m.is_some()).count();
+        Some((p, format!("MonoSDF *_normal.npy ({count} of {n} views)")))
+    } else if folder.join("normal_pred").is_dir() {
+        let dir = folder.join("normal_pred");
+        let maps = relief_io::read_view_normal_maps(&dir, n, NormalFrame::OpenGl, w, h)?;
+        Some((
+            maps.into_iter().map(Some).collect(),
+            format!("{} (OpenGL frame)", dir.display()),
+        ))
+    } else {
+        None
+    };
     let (priors, prior_source) = match normals {
         "none" => (vec![None; n], "none".to_string()),
-        "auto" => {
-            if let Some(p) = own_priors {
-                let count = p.iter().filter(|m| m.is_some()).count();
-                (p, format!("MonoSDF *_normal.npy ({count} of {n} views)"))
-            } else if folder.join("normal_pred").is_dir() {
-                let dir = folder.join("normal_pred");
-                let maps = relief_io::read_view_normal_maps(&dir, n, NormalFrame::OpenGl, w, h)?;
-                (
-                    maps.into_iter().map(Some).collect(),
-                    format!("{} (OpenGL frame)", dir.display()),
-                )
-            } else {
-                (
-                    vec![None; n],
-                    "none (the scan has no predicted normals)".to_string(),
-                )
-            }
-        }
+        "auto" => match &own {
+            Some((p, source)) => (p.clone(), source.clone()),
+            None => (
+                vec![None; n],
+                "none (the scan has no predicted normals)".to_string(),
+            ),
+        },
         dir => {
             let dir = PathBuf::from(dir);
             let f = match frame {
@@ -190,12 +198,15 @@ pub fn load_scan(
             )
         }
     };
+    let (scan_priors, scan_prior_source) = own.unzip();
     Ok(LoadedScan {
         folder,
         scan: scan_data,
         layout,
         priors,
         prior_source,
+        scan_priors,
+        scan_prior_source,
     })
 }
 
@@ -434,7 +445,19 @@ impl DtuArgs {
             &views,
             &self.output.join("renders"),
         )?;
-        let psnr = training_psnr(&mut trainer, &views);
+        // Scored against the scan's own predicted normals whatever the prior was.
+        let scored: Vec<TrainView> = match &loaded.scan_priors {
+            Some(p) => views
+                .iter()
+                .zip(p)
+                .map(|(v, prior)| TrainView {
+                    prior: prior.as_ref().map(|m| crate::surfel_files::prior_values(m)),
+                    ..v.clone()
+                })
+                .collect(),
+            None => views.clone(),
+        };
+        let psnr = training_psnr(&mut trainer, &scored);
         let agreement = has_masks.then(|| mask_agreement(&fused.mesh_unit, &loaded.scan));
         let scores = match score_mesh(&self.data_dir, &loaded, self.scan, &fused.mesh_unit) {
             Ok(s) => s,
@@ -473,7 +496,8 @@ impl DtuArgs {
                 "normal": last.normal, "prior": last.prior, "mask": last.mask, "total": last.total,
             },
             "psnr_training_views": psnr.psnr,
-            "normal_agreement_with_prior_deg": psnr.prior_angle_deg,
+            "normal_agreement_with_scan_prior_deg": psnr.prior_angle_deg,
+            "scan_prior": loaded.scan_prior_source,
             "mesh_vertices": mesh_mm.vertex_count(),
             "mesh_triangles": mesh_mm.triangle_count(),
             "mesh_vertices_in_mask": agreement.map(|a| json!({"median": a.median, "worst": a.worst})),

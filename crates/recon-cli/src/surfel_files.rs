@@ -68,19 +68,22 @@ pub fn train_view(
             .map(|c| c.map(|v| v as Real))
             .collect(),
         mask: mask.map(|m| m.as_slice().to_vec()),
-        prior: prior.map(|p| {
-            p.as_slice()
-                .iter()
-                .map(|n| {
-                    if n.iter().all(|v| v.is_finite()) {
-                        n.map(|v| v as Real)
-                    } else {
-                        [Real::NAN; 3]
-                    }
-                })
-                .collect()
-        }),
+        prior: prior.map(prior_values),
     }
+}
+
+/// A normal map's vectors in the surfel crate's type, NaN where invalid.
+pub fn prior_values(p: &NormalMap) -> Vec<[Real; 3]> {
+    p.as_slice()
+        .iter()
+        .map(|n| {
+            if n.iter().all(|v| v.is_finite()) {
+                n.map(|v| v as Real)
+            } else {
+                [Real::NAN; 3]
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -594,8 +594,9 @@ fn the_report_names_the_normal_prior() {
 /// README): the bunny at 120 x 90 over 16 views, 600 iterations from 5,000
 /// surfels. GT normals as the prior must lower the DTU Chamfer by at least
 /// 3 % against no prior, and 5° noisy predicted normals (the synthetic
-/// scan's `normal_pred/`) must still lower it. Measured when written
-/// (2026-12-20): none 2.293 mm, GT 2.085 mm (-9 %).
+/// scan's `normal_pred/`) must still lower it; every mesh's Chamfer must stay
+/// below 2.6 mm. Measured when written (2026-12-20): none 2.293 mm, GT
+/// 2.085 mm (-9 %), noisy 2.113 mm (-8 %).
 #[test]
 fn a_good_normal_prior_lowers_the_chamfer_distance() {
     let dir = Scratch::new("surfel-prior-worth");

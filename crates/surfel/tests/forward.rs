@@ -188,17 +188,27 @@ fn a_plane_tiled_by_opaque_surfels_renders_its_exact_depth_and_normal() {
 fn the_row_form_of_the_intersection_equals_the_cross_product_within_the_row_span() {
     use relief_surfel::raster::{clip_span, hit_in_row, row_setup};
     let mut compared = 0;
-    for seed in 1..40 {
-        let scene = small_scene(8, seed);
-        let view = turned_view(40, 30, 35.0, 0.3, 0.0);
+    // Small views with small homography entries, and DTU-like ones (f = 900
+    // px, surfels of 0.5-5 px) whose entries are in the hundreds: f32
+    // cancellation in the span's quadratic once lost whole rows there.
+    for seed in 1..60 {
+        let mut scene = small_scene(if seed < 30 { 8 } else { 400 }, seed);
+        let (view, w, h) = if seed < 30 {
+            (turned_view(40, 30, 35.0, 0.3, 0.0), 40, 30)
+        } else {
+            for l in scene.log_scales.iter_mut().flatten() {
+                *l -= 3.5;
+            }
+            (turned_view(384, 300, 900.0, 0.3, 0.0), 384, 300)
+        };
         let mut r = CpuRasteriser::new();
         r.forward(&scene, &view, 0, [0.0; 3]);
         for s in r.splats().iter().filter(|s| s.visible) {
             let t = &s.t;
-            for y in 0..30 {
+            for y in 0..h {
                 let row = row_setup(s, y as Real);
-                let (lo, hi) = clip_span(row.span, 0, 40);
-                for x in 0..40 {
+                let (lo, hi) = clip_span(row.span, 0, w);
+                for x in 0..w {
                     let Some(h) = hit_in_row(s, &row, x as Real) else {
                         continue;
                     };
@@ -231,4 +241,64 @@ fn the_row_form_of_the_intersection_equals_the_cross_product_within_the_row_span
         }
     }
     assert!(compared > 1000, "{compared}");
+}
+
+/// Splats of a trained DTU scan 24 (view 0) whose row spans came out empty
+/// when the span's quadratic was solved in f32 (b² - 4ac lost to
+/// cancellation), though they cover the pixel with alpha up to 0.38.
+#[test]
+fn the_row_span_keeps_real_splats_whose_quadratic_cancels_in_f32() {
+    use relief_surfel::raster::{clip_span, row_setup};
+    use relief_surfel::Splat;
+    let cases: [([[f64; 3]; 3], [f64; 2], f64, [usize; 2]); 3] = [
+        (
+            [
+                [-0.9680543, -2.0148287, 462.79263],
+                [0.76469254, 4.431316, 158.11084],
+                [-0.0013642269, 0.0048682396, 2.4891644],
+            ],
+            [185.9229, 63.519646],
+            1.1813781,
+            [187, 62],
+        ),
+        (
+            [
+                [-1.6291373, 3.6975331, 959.4946],
+                [9.965914, 9.023157, 650.887],
+                [-0.014286467, 0.008029086, 3.4634151],
+            ],
+            [277.03714, 187.93214],
+            10.968463,
+            [278, 193],
+        ),
+        (
+            [
+                [3.8720894, 0.5885705, 757.5663],
+                [8.496307, 0.47926867, 257.14877],
+                [-0.0047526625, 0.0010692758, 2.943462],
+            ],
+            [257.37256, 87.3627],
+            7.5950894,
+            [256, 85],
+        ),
+    ];
+    for (t, centre, rho_cut, [x, y]) in cases {
+        let s = Splat {
+            t: t.map(|r| r.map(|v| v as Real)),
+            centre_px: centre.map(|v| v as Real),
+            bbox: [0, 0, 400, 400],
+            opacity: ((rho_cut / 2.0).exp() / 255.0) as Real,
+            rho_cut: rho_cut as Real,
+            depth: t[2][2] as Real,
+            visible: true,
+            ..Splat::default()
+        };
+        let h = hit(&s, x as Real, y as Real).expect("the pixel is covered");
+        let (lo, hi) = clip_span(row_setup(&s, y as Real).span, 0, 400);
+        assert!(
+            x >= lo && x < hi,
+            "({x}, {y}) alpha {} outside the span {lo}..{hi}",
+            h.alpha
+        );
+    }
 }

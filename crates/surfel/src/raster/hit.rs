@@ -92,14 +92,18 @@ pub fn row_setup(s: &Splat, y: Real) -> RowSetup {
 /// x) and the low-pass filter's (`2 (x_c - x)² + dy2 ≤ ρ_cut`), widened by
 /// a pixel each way against rounding. Where the disk's set is not an
 /// interval (a surfel seen nearly edge-on), everything.
+#[allow(clippy::unnecessary_cast)]
 fn row_span(s: &Splat, qa: [Real; 3], qb: [Real; 3], dy2: Real) -> [Real; 2] {
-    let r2 = s.rho_cut;
-    let everything = [Real::NEG_INFINITY, Real::INFINITY];
-    // The low-pass interval.
-    let lp = (r2 - dy2) * 0.5;
+    // In f64: the quadratic's coefficients are squares of homography
+    // entries (hundreds of pixels), and f32 cancellation in b² - 4ac lost
+    // whole rows of real surfels.
+    let r2 = s.rho_cut as f64;
+    let (qa, qb) = (qa.map(|v| v as f64), qb.map(|v| v as f64));
+    let lp = (r2 - dy2 as f64) * 0.5;
+    let cx = s.centre_px[0] as f64;
     let low_pass = (lp >= 0.0).then(|| {
         let h = lp.sqrt();
-        [s.centre_px[0] - h, s.centre_px[0] + h]
+        [cx - h, cx + h]
     });
     let a = qa[0] * qa[0] + qa[1] * qa[1] - r2 * qa[2] * qa[2];
     let b = 2.0 * (qa[0] * qb[0] + qa[1] * qb[1] - r2 * qa[2] * qb[2]);
@@ -107,14 +111,14 @@ fn row_span(s: &Splat, qa: [Real; 3], qb: [Real; 3], dy2: Real) -> [Real; 2] {
     let scale = qa[0].abs().max(qa[1].abs()).max(qa[2].abs()).powi(2) * (1.0 + r2);
     let disk = if a > 1e-3 * scale {
         let disc = b * b - 4.0 * a * c;
-        if disc < 0.0 {
+        if disc < -1e-9 * (b * b + (4.0 * a * c).abs()) {
             None
         } else {
-            let root = disc.sqrt();
+            let root = disc.max(0.0).sqrt();
             Some([(-b - root) / (2.0 * a), (-b + root) / (2.0 * a)])
         }
     } else {
-        Some(everything)
+        Some([f64::NEG_INFINITY, f64::INFINITY])
     };
     let span = match (disk, low_pass) {
         (None, None) => return [1.0, -1.0],
@@ -122,9 +126,9 @@ fn row_span(s: &Splat, qa: [Real; 3], qb: [Real; 3], dy2: Real) -> [Real; 2] {
         (Some(d), Some(l)) => [d[0].min(l[0]) - 1.0, d[1].max(l[1]) + 1.0],
     };
     if span[0].is_nan() || span[1].is_nan() {
-        everything
+        [Real::NEG_INFINITY, Real::INFINITY]
     } else {
-        span
+        span.map(|v| v as Real)
     }
 }
 
