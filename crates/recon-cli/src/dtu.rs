@@ -451,7 +451,7 @@ impl DtuArgs {
                 .iter()
                 .zip(p)
                 .map(|(v, prior)| TrainView {
-                    prior: prior.as_ref().map(|m| crate::surfel_files::prior_values(m)),
+                    prior: prior.as_ref().map(crate::surfel_files::prior_values),
                     ..v.clone()
                 })
                 .collect(),
