@@ -250,7 +250,9 @@ fn the_row_form_of_the_intersection_equals_the_cross_product_within_the_row_span
 fn the_row_span_keeps_real_splats_whose_quadratic_cancels_in_f32() {
     use relief_surfel::raster::{clip_span, row_setup};
     use relief_surfel::Splat;
-    let cases: [([[f64; 3]; 3], [f64; 2], f64, [usize; 2]); 3] = [
+    // (T rows, projected centre, ρ_cut, the covered pixel)
+    type Case = ([[f64; 3]; 3], [f64; 2], f64, [usize; 2]);
+    let cases: [Case; 3] = [
         (
             [
                 [-0.9680543, -2.0148287, 462.79263],
