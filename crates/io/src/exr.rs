@@ -159,6 +159,63 @@ pub fn write_depth_exr(path: &Path, depth: &DepthMap) -> Result<(), IoError> {
     })
 }
 
+/// Writes a camera-frame normal map as a single-layer EXR with float32
+/// channels `R`, `G`, `B` holding the normal in the file frame `frame`
+/// (zeros outside `mask` and where a normal is not finite, as the `.npy`
+/// writer), lossless ZIP compression. Atomic; read it back with
+/// [`read_normal_map`](crate::read_normal_map).
+pub fn write_normals_exr(
+    path: &Path,
+    normals: &relief_geom::NormalMap,
+    mask: &relief_geom::Mask,
+    frame: relief_geom::NormalFrame,
+) -> Result<(), IoError> {
+    if normals.is_empty() || normals.size() != mask.size() {
+        return Err(IoError::bad_input(
+            path,
+            format!(
+                "normal map of {} x {} with a mask of {} x {}",
+                normals.width(),
+                normals.height(),
+                mask.width(),
+                mask.height()
+            ),
+        ));
+    }
+    let mut planes = [Vec::new(), Vec::new(), Vec::new()];
+    for (n, &inside) in normals.as_slice().iter().zip(mask.as_slice()) {
+        let v = frame.from_camera(*n);
+        let v = if inside && v.iter().all(|c| c.is_finite()) {
+            v
+        } else {
+            [0.0; 3]
+        };
+        for c in 0..3 {
+            planes[c].push(v[c] as f32);
+        }
+    }
+    let [r, g, b] = planes;
+    let channels = vec![
+        AnyChannel::new("R", FlatSamples::F32(r)),
+        AnyChannel::new("G", FlatSamples::F32(g)),
+        AnyChannel::new("B", FlatSamples::F32(b)),
+    ];
+    let layer = Layer::new(
+        (normals.width(), normals.height()),
+        LayerAttributes::default(),
+        Encoding::SMALL_LOSSLESS,
+        AnyChannels::sort(SmallVec::from_vec(channels)),
+    );
+    let image = Image::from_layer(layer);
+    write_atomic(path, |w| {
+        image
+            .write()
+            .non_parallel()
+            .to_buffered(w)
+            .map_err(|e| std::io::Error::other(format!("EXR encoder: {e}")))
+    })
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;

@@ -63,6 +63,7 @@ mod monosdf;
 mod normal_files;
 mod normals;
 mod npy;
+mod photo;
 mod ply_format;
 mod png;
 mod preview;
@@ -80,7 +81,7 @@ pub use dtu::{dtu_world_mat, read_dtu_scan, DtuReadOptions, DtuScan, DTU_MASK_TH
 pub use dtu_eval::{read_dtu_eval, write_dtu_eval, DtuEvalFiles, DtuEvalPaths};
 pub use dtu_write::write_dtu_scan_idr;
 pub use error::IoError;
-pub use exr::write_depth_exr;
+pub use exr::{write_depth_exr, write_normals_exr};
 pub use gltf::write_glb;
 pub use heatmap::write_heatmap_png;
 pub use intrinsics::read_intrinsics;
@@ -94,7 +95,11 @@ pub use monosdf::{
 };
 pub use normal_files::{NormalFiles, VIEW_FOLDER_NAMES};
 pub use normals::{default_mask, read_normal_map, LoadedNormals, NormalFileFormat};
-pub use npy::{write_npy_f32, write_npy_normals_f32, write_npy_normals_in_frame};
+pub use npy::{
+    read_npy_array_f32, write_npy_array_f32, write_npy_f32, write_npy_normals_f32,
+    write_npy_normals_in_frame,
+};
+pub use photo::{read_photo, Photo, PHOTO_EXTENSIONS};
 pub use png::{write_png_gray16, write_png_gray8, write_png_rgb16, write_png_rgb8};
 pub use preview::{
     turbo, write_depth_png, write_normal_map_png16, write_normals_png, write_weights_png,

@@ -180,6 +180,25 @@ fn read_float_array<R: Read>(
     Ok(FloatArray { shape, data })
 }
 
+/// Reads a float32 or float64 `.npy` array of any shape: its shape and its
+/// values in C order (as f32).
+pub fn read_npy_array_f32(path: &Path) -> Result<(Vec<usize>, Vec<f32>), IoError> {
+    let bytes = crate::error::read_bytes(path)?;
+    let a = read_npy_bytes(&bytes, path)?;
+    Ok((a.shape, a.data.into_iter().map(|v| v as f32).collect()))
+}
+
+/// Writes a float32 `.npy` array of any shape (values in C order). Atomic.
+pub fn write_npy_array_f32(path: &Path, shape: &[usize], values: &[f32]) -> Result<(), IoError> {
+    if shape.iter().product::<usize>() != values.len() {
+        return Err(IoError::bad_input(
+            path,
+            format!("{} values for shape {}", values.len(), shape_text(shape)),
+        ));
+    }
+    write_npy_f32_values(path, shape, values.iter().map(|&v| f64::from(v)))
+}
+
 /// Reads a float32/float64 array from the bytes of a `.npy` file.
 pub(crate) fn read_npy_bytes(bytes: &[u8], path: &Path) -> Result<FloatArray, IoError> {
     read_npy_array(bytes, None, path)

@@ -15,6 +15,7 @@ mod eval;
 mod eval_dtu;
 mod files;
 mod fuse;
+mod normals;
 mod render;
 mod sources;
 mod surfel_files;
@@ -42,6 +43,9 @@ enum Command {
     Dtu(dtu::DtuArgs),
     /// Render a surfel PLY with a scan's camera (rgb.png, alpha/depth/normal .npy).
     Render(render::RenderArgs),
+    /// Normal maps from photos (StableNormal's YOSO on candle).
+    #[command(subcommand)]
+    Normals(normals::NormalsCommand),
     /// Fuse a DTU-layout scan's depth maps into a mesh (TSDF, marching cubes).
     Fuse(fuse::FuseArgs),
     /// Score reconstructions: Chamfer distance, F-score, the DTU protocol.
@@ -59,6 +63,7 @@ fn main() {
         Command::Synth(c) => c.run(),
         Command::Dtu(a) => a.run(),
         Command::Render(a) => a.run(),
+        Command::Normals(c) => c.run(),
         Command::Fuse(a) => a.run(),
         Command::Eval(c) => c.run(),
         Command::Bench(c) => c.run(),
