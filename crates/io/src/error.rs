@@ -37,6 +37,14 @@ pub enum IoError {
         /// The file.
         path: PathBuf,
     },
+    /// A photo (PNG or JPEG) cannot be decoded.
+    #[error("{problem}: {}", .path.display())]
+    Image {
+        /// The problem, starting with "PNG" or "JPEG".
+        problem: String,
+        /// The file.
+        path: PathBuf,
+    },
     /// A PNG file is corrupt or has a layout that cannot be used.
     #[error("{problem}: {}", .path.display())]
     Png {
@@ -151,6 +159,7 @@ impl IoError {
             | IoError::Write { path, .. }
             | IoError::Unsupported { path, .. }
             | IoError::Png { path, .. }
+            | IoError::Image { path, .. }
             | IoError::Exr { path, .. }
             | IoError::Npy { path, .. }
             | IoError::Ply { path, .. }

@@ -23,7 +23,7 @@ pub struct Photo {
 }
 
 fn photo_error(path: &Path, problem: String) -> IoError {
-    IoError::BadInput {
+    IoError::Image {
         problem,
         path: path.to_path_buf(),
     }
@@ -36,10 +36,12 @@ pub fn read_photo(path: &Path) -> Result<Photo, IoError> {
         "png" => ImageFormat::Png,
         "jpg" | "jpeg" => ImageFormat::Jpeg,
         _ => {
-            return Err(photo_error(
-                path,
-                format!("photo has extension `{ext}`; relief reads PNG and JPEG photos"),
-            ))
+            return Err(IoError::Unsupported {
+                what: "photo",
+                extension: crate::error::extension_raw(path),
+                expected: ".png, .jpg or .jpeg",
+                path: path.to_path_buf(),
+            })
         }
     };
     let bytes = read_bytes(path)?;
@@ -116,6 +118,6 @@ mod tests {
         let e = read_photo(&cut).unwrap_err().to_string();
         assert!(e.contains("cut.jpg") && e.contains("JPEG"), "{e}");
         let e = read_photo(&dir.join("p.gif")).unwrap_err().to_string();
-        assert!(e.contains("PNG and JPEG"), "{e}");
+        assert!(e.contains(".png, .jpg or .jpeg"), "{e}");
     }
 }

@@ -39,7 +39,7 @@ impl BenchCommand {
 pub struct BenchDiligentArgs {
     /// One object folder or a folder of them.
     pub data: PathBuf,
-    /// Normal source to time (ps, ps-robust, gt, files:DIR).
+    /// Normal source to time (ps, ps-robust, gt, files:DIR, stablenormal:MODEL_DIR).
     #[arg(long, default_value = "ps-robust")]
     pub normals: Source,
     /// Runs per object; medians are printed.

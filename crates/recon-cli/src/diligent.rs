@@ -67,7 +67,7 @@ impl FileFrame {
 pub struct DiligentArgs {
     /// One object folder (`bearPNG/`: 001.png..., filenames.txt, light_directions.txt, light_intensities.txt, mask.png, Normal_gt.mat) or a folder of them (DiLiGenT's `pmsData/`).
     pub data: PathBuf,
-    /// Normal sources, comma separated: ps (least squares), ps-robust, gt (Normal_gt), files:DIR (maps from DIR/OBJECT/normals.npy|exr|png or DIR/OBJECT.npy|exr|png).
+    /// Normal sources, comma separated: ps (least squares), ps-robust, gt (Normal_gt), files:DIR (maps from DIR/OBJECT/normals.npy|exr|png or DIR/OBJECT.npy|exr|png), stablenormal:MODEL_DIR (YOSO on the mean of the object's images).
     #[arg(long, value_delimiter = ',', default_values_t = [Source::Ps, Source::PsRobust])]
     pub normals: Vec<Source>,
     /// Frame of the maps of a files:DIR source.

@@ -171,6 +171,13 @@ impl EstimateArgs {
             }
         }
 
+        // A single photo is decoded before the (large) model is loaded, so a
+        // bad photo fails at once.
+        let first_photo = if !folder_input && !self.input_tensor {
+            Some(relief_io::read_photo(&inputs[0])?)
+        } else {
+            None
+        };
         let device = Device::Cpu;
         let dtype = if self.fp16 { DType::F16 } else { DType::F32 };
         let t0 = Instant::now();
@@ -228,7 +235,10 @@ impl EstimateArgs {
                     .to_string_lossy()
                     .to_string(),
             );
-            let photo = relief_io::read_photo(input)?;
+            let photo = match &first_photo {
+                Some(p) => p.clone(),
+                None => relief_io::read_photo(input)?,
+            };
             let mask = photo.alpha_mask.clone().unwrap_or_else(|| {
                 Mask::from_fn(photo.rgb.width(), photo.rgb.height(), |_, _| true)
             });

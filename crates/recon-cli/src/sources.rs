@@ -1,13 +1,15 @@
 //! The normal sources `recon diligent --normals` accepts, each turned into a
 //! [`NormalEstimator`].
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
+use std::sync::{Arc, Mutex};
 
 use anyhow::{bail, Result};
 use relief_geom::NormalFrame;
 use relief_io::{DiligentObject, NormalFiles};
 use relief_normals::{NormalEstimator, PhotometricStereo, Precomputed};
+use relief_stablenormal::{DType, Device, EstimateParams, StableNormal, Yoso};
 
 /// One `--normals` value.
 #[derive(Clone, Debug, PartialEq)]
@@ -20,6 +22,9 @@ pub enum Source {
     Gt,
     /// Normal maps from files, one per object, looked up in a folder.
     Files(PathBuf),
+    /// StableNormal's YOSO (a diffusers model folder) on the object's
+    /// images.
+    StableNormal(PathBuf),
 }
 
 impl FromStr for Source {
@@ -30,10 +35,11 @@ impl FromStr for Source {
             "ps" => Ok(Source::Ps),
             "ps-robust" => Ok(Source::PsRobust),
             "gt" => Ok(Source::Gt),
-            _ => match s.strip_prefix("files:") {
-                Some(dir) if !dir.is_empty() => Ok(Source::Files(PathBuf::from(dir))),
+            _ => match (s.strip_prefix("files:"), s.strip_prefix("stablenormal:")) {
+                (Some(dir), _) if !dir.is_empty() => Ok(Source::Files(PathBuf::from(dir))),
+                (_, Some(dir)) if !dir.is_empty() => Ok(Source::StableNormal(PathBuf::from(dir))),
                 _ => Err(format!(
-                    "unknown normal source {s:?}: expected ps, ps-robust, gt or files:DIR"
+                    "unknown normal source {s:?}: expected ps, ps-robust, gt, files:DIR or stablenormal:MODEL_DIR"
                 )),
             },
         }
@@ -65,6 +71,7 @@ impl Source {
                 frame,
                 flips: [false; 3],
             }),
+            Source::StableNormal(dir) => Box::new(SharedStableNormal(stablenormal_model(dir)?)),
         })
     }
 
@@ -75,6 +82,7 @@ impl Source {
             Source::PsRobust => "ps-robust".into(),
             Source::Gt => "gt".into(),
             Source::Files(_) => "files".into(),
+            Source::StableNormal(_) => "stablenormal".into(),
         }
     }
 }
@@ -84,8 +92,43 @@ impl std::fmt::Display for Source {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Source::Files(d) => write!(f, "files:{}", d.display()),
+            Source::StableNormal(d) => write!(f, "stablenormal:{}", d.display()),
             s => f.write_str(&s.label()),
         }
+    }
+}
+
+/// One loaded model per folder for the whole run (objects share it).
+fn stablenormal_model(dir: &Path) -> Result<Arc<StableNormal>> {
+    static MODELS: Mutex<Vec<(PathBuf, Arc<StableNormal>)>> = Mutex::new(Vec::new());
+    let mut models = MODELS.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((_, m)) = models.iter().find(|(d, _)| d == dir) {
+        return Ok(Arc::clone(m));
+    }
+    let device = Device::Cpu;
+    let model = Yoso::load(dir, &device, DType::F32)?;
+    let m = Arc::new(StableNormal {
+        model,
+        params: EstimateParams::default(),
+        device,
+    });
+    models.push((dir.to_path_buf(), Arc::clone(&m)));
+    Ok(m)
+}
+
+/// A shared model as an estimator.
+struct SharedStableNormal(Arc<StableNormal>);
+
+impl NormalEstimator for SharedStableNormal {
+    fn name(&self) -> String {
+        self.0.name()
+    }
+
+    fn estimate(
+        &self,
+        view: &relief_normals::ViewInput<'_>,
+    ) -> Result<relief_geom::NormalMap, relief_normals::NormalsError> {
+        self.0.estimate(view)
     }
 }
 
@@ -103,6 +146,11 @@ mod tests {
             Source::Files("out/sn".into())
         );
         assert!("files:".parse::<Source>().is_err());
+        assert_eq!(
+            "stablenormal:models/yoso".parse::<Source>().unwrap(),
+            Source::StableNormal("models/yoso".into())
+        );
+        assert!("stablenormal:".parse::<Source>().is_err());
         assert!("stablenormal"
             .parse::<Source>()
             .unwrap_err()

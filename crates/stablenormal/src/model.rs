@@ -152,10 +152,12 @@ impl Yoso {
         let width = unet_cfg.candle.cross_attention_dim;
         match prompt_embeds.dims() {
             [1, _, c] if *c == width => {}
-            dims => return Err(StableNormalError::Weights(format!(
+            dims => {
+                return Err(StableNormalError::Weights(format!(
                 "{}: tensor `prompt_embeds` has shape {dims:?}, the model needs [1, 77, {width}]",
                 prompt_path.display()
-            ))),
+            )))
+            }
         }
         Ok(Self {
             vae_encoder,

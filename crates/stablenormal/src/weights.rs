@@ -197,3 +197,15 @@ impl ComponentReport {
         }
     }
 }
+
+/// Writes `tensors` as a safetensors file (for tools and tests that make
+/// model folders).
+pub fn save(
+    tensors: &std::collections::HashMap<String, Tensor>,
+    path: &Path,
+) -> Result<(), StableNormalError> {
+    candle_core::safetensors::save(tensors, path).map_err(|e| StableNormalError::Folder {
+        path: path.to_path_buf(),
+        what: format!("cannot write ({})", message(&e)),
+    })
+}
