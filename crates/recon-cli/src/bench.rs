@@ -21,6 +21,8 @@ pub enum BenchCommand {
     Dtu(crate::bench_dtu::BenchDtuArgs),
     /// The surfel training step on a scan: seconds per iteration, forward/backward split, ns per splat-pixel evaluation, peak memory.
     Surfel(crate::bench_surfel::BenchSurfelArgs),
+    /// StableNormal's YOSO step stage by stage (VAE encode, ControlNet, UNet, VAE decode), peak memory.
+    Normals(crate::bench_normals::BenchNormalsArgs),
 }
 
 impl BenchCommand {
@@ -30,6 +32,7 @@ impl BenchCommand {
             BenchCommand::Diligent(a) => a.run(),
             BenchCommand::Dtu(a) => a.run(),
             BenchCommand::Surfel(a) => a.run(),
+            BenchCommand::Normals(a) => a.run(),
         }
     }
 }

@@ -7,6 +7,7 @@
 
 mod bench;
 mod bench_dtu;
+mod bench_normals;
 mod bench_surfel;
 mod diligent;
 mod dtu;

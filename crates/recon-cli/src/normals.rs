@@ -178,7 +178,12 @@ impl EstimateArgs {
         } else {
             None
         };
-        let device = Device::Cpu;
+        // With the `cuda` feature, the first GPU when there is one.
+        let device = if cfg!(feature = "cuda") {
+            Device::cuda_if_available(0)?
+        } else {
+            Device::Cpu
+        };
         let dtype = if self.fp16 { DType::F16 } else { DType::F32 };
         let t0 = Instant::now();
         let model = Yoso::load(&self.model, &device, dtype)?;
@@ -284,7 +289,7 @@ impl EstimateArgs {
         let f = est.model.downsampling;
         let shape = [1, est.model.latent_channels, padded.1 / f, padded.0 / f];
         match &self.noise {
-            None => Ok(gaussian_noise(&shape, self.seed, &Device::Cpu)?),
+            None => Ok(gaussian_noise(&shape, self.seed, &est.device)?),
             Some(path) => {
                 let (s, v) = relief_io::read_npy_array_f32(path)?;
                 if s != shape {
@@ -293,7 +298,7 @@ impl EstimateArgs {
                         path.display()
                     );
                 }
-                Ok(Tensor::from_vec(v, &shape[..], &Device::Cpu)?)
+                Ok(Tensor::from_vec(v, &shape[..], &est.device)?)
             }
         }
     }
@@ -304,7 +309,7 @@ impl EstimateArgs {
         est: &StableNormal,
         rgb: &relief_geom::Grid<[f32; 3]>,
     ) -> Result<NormalMap> {
-        let (input, sizes) = image_tensor(rgb, &est.params.preprocess, &Device::Cpu)?;
+        let (input, sizes) = image_tensor(rgb, &est.params.preprocess, &est.device)?;
         let noise = self.noise_for(est, sizes.padded)?;
         let out = est.model.predict(&input, &noise, est.params.timestep)?;
         if let Some(raw) = &self.raw_npy {
@@ -332,7 +337,7 @@ impl EstimateArgs {
                 self.input.display()
             );
         }
-        let input = Tensor::from_vec(values, (1, 3, h, w), &Device::Cpu)?;
+        let input = Tensor::from_vec(values, (1, 3, h, w), &est.device)?;
         let noise = self.noise_for(est, (w, h))?;
         let out = est.model.predict(&input, &noise, est.params.timestep)?;
         if let Some(raw) = &self.raw_npy {
