@@ -39,7 +39,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 impl BenchNormalsArgs {
     /// Runs the benchmark.
     pub fn run(self) -> Result<()> {
-        if self.width == 0 || self.height == 0 || self.width % 8 != 0 || self.height % 8 != 0 {
+        if self.width == 0
+            || self.height == 0
+            || !self.width.is_multiple_of(8)
+            || !self.height.is_multiple_of(8)
+        {
             bail!("--width and --height must be positive multiples of 8");
         }
         if self.repeat == 0 {
