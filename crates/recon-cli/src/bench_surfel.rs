@@ -58,6 +58,7 @@ impl BenchSurfelArgs {
             "auto",
             PriorFrame::Opengl,
             true,
+            0,
         )?;
         let views = training_views(&loaded);
         let (scene, _) = init_scene(

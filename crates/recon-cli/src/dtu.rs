@@ -35,7 +35,7 @@ pub struct DtuArgs {
     /// The scan folder itself, or a folder holding scanN/ or dtu_scanN/ (IDR, NeuS, MonoSDF or `recon synth dtu` layouts).
     #[arg(long, default_value = "data/dtu")]
     pub data_dir: PathBuf,
-    /// Normal prior: `auto` (the scan's own predicted normals: normal_pred/ of a synthetic scan, MonoSDF's *_normal.npy), `none`, or a folder of per-view normal maps (NNN.npy|exr|png).
+    /// Normal prior: `auto` (the scan's own predicted normals: normal_pred/ of a synthetic scan, MonoSDF's *_normal.npy), `none`, a folder of per-view normal maps (NNN.npy|exr|png), or `stablenormal:MODEL_DIR` (StableNormal's YOSO on each training image).
     #[arg(long, default_value = "auto")]
     pub normals: String,
     /// Frame of the maps in a --normals folder.
@@ -50,6 +50,9 @@ pub struct DtuArgs {
     /// Weight of the normal prior at the start (it decays linearly to 0).
     #[arg(long, default_value_t = 0.05)]
     pub prior_weight: f64,
+    /// With --normals stablenormal:DIR: the network's processing resolution (longer side; StableNormal's 768).
+    #[arg(long, default_value_t = 768)]
+    pub prior_resolution: usize,
     /// Initial surfels.
     #[arg(long, default_value_t = 20_000)]
     pub init_points: usize,
@@ -127,6 +130,7 @@ pub fn load_scan(
     normals: &str,
     frame: PriorFrame,
     load_images: bool,
+    prior_resolution: usize,
 ) -> Result<LoadedScan> {
     let folder = find_scan(data_dir, scan)?;
     let monosdf = relief_io::is_monosdf_scan(&folder);
@@ -185,6 +189,19 @@ pub fn load_scan(
                 "none (the scan has no predicted normals)".to_string(),
             ),
         },
+        spec if spec.starts_with("stablenormal:") => {
+            let model = PathBuf::from(&spec["stablenormal:".len()..]);
+            if !load_images {
+                bail!("--normals stablenormal:DIR needs the scan's images");
+            }
+            (
+                stablenormal_priors(&model, &scan_data.images, prior_resolution)?,
+                format!(
+                    "StableNormal YOSO ({}) on the {w} x {h} training images",
+                    model.display()
+                ),
+            )
+        }
         dir => {
             let dir = PathBuf::from(dir);
             let f = match frame {
@@ -208,6 +225,58 @@ pub fn load_scan(
         scan_priors,
         scan_prior_source,
     })
+}
+
+/// StableNormal's normals of every view (camera frame), with the model in
+/// `model_dir` at its default settings (seed 0 for every view).
+fn stablenormal_priors(
+    model_dir: &Path,
+    images: &[relief_geom::Grid<[f64; 3]>],
+    processing_resolution: usize,
+) -> Result<Vec<Option<NormalMap>>> {
+    use relief_stablenormal::{
+        DType, Device, EstimateParams, PreprocessParams, StableNormal, Yoso,
+    };
+    let device = Device::Cpu;
+    let default = PreprocessParams::default();
+    // StableNormal's own sizes at its processing resolution; at another,
+    // the image goes to that size directly.
+    let preprocess = if processing_resolution == default.processing_resolution {
+        default
+    } else {
+        PreprocessParams {
+            resolution: processing_resolution.max(64),
+            processing_resolution,
+            ..default
+        }
+    };
+    let est = StableNormal {
+        model: Yoso::load(model_dir, &device, DType::F32)?,
+        params: EstimateParams {
+            preprocess,
+            ..EstimateParams::default()
+        },
+        device,
+    };
+    let t = std::time::Instant::now();
+    let mut out = Vec::with_capacity(images.len());
+    for (i, img) in images.iter().enumerate() {
+        let (w, h) = img.size();
+        let photo = relief_geom::Grid::from_vec(
+            w,
+            h,
+            img.as_slice().iter().map(|p| p.map(|v| v as f32)).collect(),
+        )
+        .expect("sizes match");
+        out.push(Some(est.estimate_image(&photo, 0)?));
+        eprintln!(
+            "recon dtu: StableNormal view {}/{} ({:.1} s)",
+            i + 1,
+            images.len(),
+            t.elapsed().as_secs_f64()
+        );
+    }
+    Ok(out)
 }
 
 /// The training views of a loaded scan.
@@ -236,6 +305,7 @@ impl DtuArgs {
             &self.normals,
             self.normal_frame,
             true,
+            self.prior_resolution,
         )?;
         crate::files::refuse_inside(
             &self.output.join("mesh.ply"),

@@ -61,6 +61,7 @@ impl RenderArgs {
             "none",
             PriorFrame::Opengl,
             false,
+            0,
         )?;
         let n = loaded.scan.cameras.len();
         let Some(camera) = loaded.scan.cameras.get(self.view) else {
