@@ -7,13 +7,13 @@
 //! `conditioning_scale`, are added to the UNet's skip connections and mid
 //! output (`../shared/reference/stablenormal.md` §1.4).
 
+use crate::sd::embeddings::{TimestepEmbedding, Timesteps};
 use crate::sd::unet_2d_blocks::{
     CrossAttnDownBlock2D, CrossAttnDownBlock2DConfig, DownBlock2D, DownBlock2DConfig,
     UNetMidBlock2DCrossAttn, UNetMidBlock2DCrossAttnConfig,
 };
 use candle_core::{Module, Tensor};
 use candle_nn::VarBuilder;
-use candle_transformers::models::stable_diffusion::embeddings::{TimestepEmbedding, Timesteps};
 
 use crate::UNetConfig;
 

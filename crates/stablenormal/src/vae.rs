@@ -1,15 +1,15 @@
 //! The VAE (diffusers `AutoencoderKL`): an encoder that returns the latent
 //! distribution's mean (YOSO encodes with `latent_dist.mode()`, which
 //! candle's `AutoEncoderKL` keeps private) and the decoder. Both are
-//! assembled from candle-transformers' public blocks, the way candle's own
-//! `vae.rs` assembles them, with diffusers' key names.
+//! assembled from the SD blocks in [`crate::sd`] the way candle-transformers'
+//! own `vae.rs` assembles them, with diffusers' key names.
 
-use candle_core::Tensor;
-use candle_nn::VarBuilder;
-use candle_transformers::models::stable_diffusion::unet_2d_blocks::{
+use crate::sd::unet_2d_blocks::{
     DownEncoderBlock2D, DownEncoderBlock2DConfig, UNetMidBlock2D, UNetMidBlock2DConfig,
     UpDecoderBlock2D, UpDecoderBlock2DConfig,
 };
+use candle_core::Tensor;
+use candle_nn::VarBuilder;
 
 use crate::VaeConfig;
 

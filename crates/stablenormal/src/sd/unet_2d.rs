@@ -7,11 +7,11 @@
 //! The 2D Unet models take as input a noisy sample and the current diffusion
 //! timestep and return a denoised version of the input.
 use super::unet_2d_blocks::*;
+use crate::sd::embeddings::{TimestepEmbedding, Timesteps};
 use candle_core::{Result, Tensor};
 use candle_nn as nn;
 use candle_nn::Module;
 use candle_nn::{conv2d, Conv2d};
-use candle_transformers::models::stable_diffusion::embeddings::{TimestepEmbedding, Timesteps};
 
 #[derive(Debug, Clone, Copy)]
 pub struct BlockConfig {

@@ -8,10 +8,10 @@
 use super::attention::{
     AttentionBlock, AttentionBlockConfig, SpatialTransformer, SpatialTransformerConfig,
 };
+use crate::sd::resnet::{ResnetBlock2D, ResnetBlock2DConfig};
 use candle_core::{Module, Result, Tensor, D};
 use candle_nn as nn;
 use candle_nn::{conv2d, Conv2d};
-use candle_transformers::models::stable_diffusion::resnet::{ResnetBlock2D, ResnetBlock2DConfig};
 
 #[derive(Debug)]
 struct Downsample2D {
