@@ -22,6 +22,7 @@ pub enum BenchCommand {
     /// The surfel training step on a scan: seconds per iteration, forward/backward split, ns per splat-pixel evaluation, peak memory.
     Surfel(crate::bench_surfel::BenchSurfelArgs),
     /// StableNormal's YOSO step stage by stage (VAE encode, ControlNet, UNet, VAE decode), peak memory.
+    #[cfg(feature = "stablenormal")]
     Normals(crate::bench_normals::BenchNormalsArgs),
 }
 
@@ -32,6 +33,7 @@ impl BenchCommand {
             BenchCommand::Diligent(a) => a.run(),
             BenchCommand::Dtu(a) => a.run(),
             BenchCommand::Surfel(a) => a.run(),
+            #[cfg(feature = "stablenormal")]
             BenchCommand::Normals(a) => a.run(),
         }
     }

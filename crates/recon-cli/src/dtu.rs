@@ -227,8 +227,19 @@ pub fn load_scan(
     })
 }
 
+/// Without candle: a clear error.
+#[cfg(not(feature = "stablenormal"))]
+fn stablenormal_priors(
+    _: &Path,
+    _: &[relief_geom::Grid<[f64; 3]>],
+    _: usize,
+) -> Result<Vec<Option<NormalMap>>> {
+    bail!("this recon was built without the `stablenormal` feature (candle)")
+}
+
 /// StableNormal's normals of every view (camera frame), with the model in
 /// `model_dir` at its default settings (seed 0 for every view).
+#[cfg(feature = "stablenormal")]
 fn stablenormal_priors(
     model_dir: &Path,
     images: &[relief_geom::Grid<[f64; 3]>],

@@ -7,6 +7,7 @@
 
 mod bench;
 mod bench_dtu;
+#[cfg(feature = "stablenormal")]
 mod bench_normals;
 mod bench_surfel;
 mod diligent;
@@ -16,6 +17,7 @@ mod eval;
 mod eval_dtu;
 mod files;
 mod fuse;
+#[cfg(feature = "stablenormal")]
 mod normals;
 mod render;
 mod sources;
@@ -45,6 +47,7 @@ enum Command {
     /// Render a surfel PLY with a scan's camera (rgb.png, alpha/depth/normal .npy).
     Render(render::RenderArgs),
     /// Normal maps from photos (StableNormal's YOSO on candle).
+    #[cfg(feature = "stablenormal")]
     #[command(subcommand)]
     Normals(normals::NormalsCommand),
     /// Fuse a DTU-layout scan's depth maps into a mesh (TSDF, marching cubes).
@@ -64,6 +67,7 @@ fn main() {
         Command::Synth(c) => c.run(),
         Command::Dtu(a) => a.run(),
         Command::Render(a) => a.run(),
+        #[cfg(feature = "stablenormal")]
         Command::Normals(c) => c.run(),
         Command::Fuse(a) => a.run(),
         Command::Eval(c) => c.run(),

@@ -1,14 +1,19 @@
 //! The normal sources `recon diligent --normals` accepts, each turned into a
 //! [`NormalEstimator`].
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::str::FromStr;
-use std::sync::{Arc, Mutex};
+#[cfg(feature = "stablenormal")]
+use std::{
+    path::Path,
+    sync::{Arc, Mutex},
+};
 
 use anyhow::{bail, Result};
 use relief_geom::NormalFrame;
 use relief_io::{DiligentObject, NormalFiles};
 use relief_normals::{NormalEstimator, PhotometricStereo, Precomputed};
+#[cfg(feature = "stablenormal")]
 use relief_stablenormal::{DType, Device, EstimateParams, StableNormal, Yoso};
 
 /// One `--normals` value.
@@ -71,7 +76,12 @@ impl Source {
                 frame,
                 flips: [false; 3],
             }),
+            #[cfg(feature = "stablenormal")]
             Source::StableNormal(dir) => Box::new(SharedStableNormal(stablenormal_model(dir)?)),
+            #[cfg(not(feature = "stablenormal"))]
+            Source::StableNormal(_) => {
+                bail!("this recon was built without the `stablenormal` feature (candle)")
+            }
         })
     }
 
@@ -99,6 +109,7 @@ impl std::fmt::Display for Source {
 }
 
 /// One loaded model per folder for the whole run (objects share it).
+#[cfg(feature = "stablenormal")]
 fn stablenormal_model(dir: &Path) -> Result<Arc<StableNormal>> {
     static MODELS: Mutex<Vec<(PathBuf, Arc<StableNormal>)>> = Mutex::new(Vec::new());
     let mut models = MODELS.lock().unwrap_or_else(|p| p.into_inner());
@@ -117,8 +128,10 @@ fn stablenormal_model(dir: &Path) -> Result<Arc<StableNormal>> {
 }
 
 /// A shared model as an estimator.
+#[cfg(feature = "stablenormal")]
 struct SharedStableNormal(Arc<StableNormal>);
 
+#[cfg(feature = "stablenormal")]
 impl NormalEstimator for SharedStableNormal {
     fn name(&self) -> String {
         self.0.name()

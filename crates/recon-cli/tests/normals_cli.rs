@@ -2,6 +2,7 @@
 //! of `crates/stablenormal/tests/data`: the external-parity path
 //! (`--input-tensor`, `--noise`, `--raw-npy`) against diffusers' outputs,
 //! photos and folders in every output format, determinism, and bad input.
+#![cfg(feature = "stablenormal")]
 
 use std::path::{Path, PathBuf};
 

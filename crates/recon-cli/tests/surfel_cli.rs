@@ -589,27 +589,30 @@ fn the_report_names_the_normal_prior() {
             != std::fs::read(auto.join("point_cloud.ply")).unwrap()
     );
     // StableNormal (the random-weight tiny model) as the prior source.
-    let sn = dir.0.join("sn");
-    let spec: &'static str = concat!(
-        "stablenormal:",
-        env!("CARGO_MANIFEST_DIR"),
-        "/../stablenormal/tests/data/tiny-yoso"
-    );
-    ok(dtu(
-        &data,
-        &sn,
-        &tiny(&["--normals", spec, "--prior-resolution", "64"]),
-        &[],
-    ));
-    let prior_sn = report(&sn)["normal_prior"].as_str().unwrap().to_string();
-    assert!(
-        prior_sn.starts_with("StableNormal YOSO") && prior_sn.contains("tiny-yoso"),
-        "{prior_sn}"
-    );
-    assert!(
-        std::fs::read(sn.join("point_cloud.ply")).unwrap()
-            != std::fs::read(none.join("point_cloud.ply")).unwrap()
-    );
+    #[cfg(feature = "stablenormal")]
+    {
+        let sn = dir.0.join("sn");
+        let spec: &'static str = concat!(
+            "stablenormal:",
+            env!("CARGO_MANIFEST_DIR"),
+            "/../stablenormal/tests/data/tiny-yoso"
+        );
+        ok(dtu(
+            &data,
+            &sn,
+            &tiny(&["--normals", spec, "--prior-resolution", "64"]),
+            &[],
+        ));
+        let prior_sn = report(&sn)["normal_prior"].as_str().unwrap().to_string();
+        assert!(
+            prior_sn.starts_with("StableNormal YOSO") && prior_sn.contains("tiny-yoso"),
+            "{prior_sn}"
+        );
+        assert!(
+            std::fs::read(sn.join("point_cloud.ply")).unwrap()
+                != std::fs::read(none.join("point_cloud.ply")).unwrap()
+        );
+    }
 }
 
 /// The prior's worth at a tiny scale (the full-size numbers are in the
