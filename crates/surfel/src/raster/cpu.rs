@@ -9,7 +9,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::bin::{TileBins, TILE};
-use super::hit::{clip_span, hit_in_row, row_setup};
+use super::hit::{clip_span, hit_in_row, row_setup, row_setup_unspanned};
 use super::{ndc_depth, Frame, PixelGrads, RasterCounts, Rasteriser, ViewStats};
 use crate::project::{project, project_backward, Splat, SplatGrad};
 use crate::scene::{SceneGrad, SurfelScene};
@@ -18,6 +18,62 @@ use crate::Real;
 
 /// Compositing stops once the transmittance would fall below this (2DGS).
 pub const MIN_TRANSMITTANCE: Real = 1e-4;
+
+/// Per visible splat and row of its screen box, the columns `x0..x1` that
+/// can contribute ([`clip_span`] of the row's span within the box). Rows are
+/// solved once per view here instead of once per tile and pass (the f64
+/// quadratic was 15 % of a training step on DTU scan 65).
+#[derive(Clone, Debug, Default)]
+struct RowSpans {
+    /// `spans[start[k]..start[k + 1]]` are splat `k`'s rows `y0..y1`.
+    start: Vec<usize>,
+    spans: Vec<[u16; 2]>,
+}
+
+impl RowSpans {
+    /// Splats per parallel block.
+    const BLOCK: usize = 512;
+
+    fn build(&mut self, splats: &[Splat]) {
+        self.start.clear();
+        let mut n = 0;
+        for s in splats {
+            self.start.push(n);
+            if s.visible {
+                n += s.bbox[3].saturating_sub(s.bbox[1]) as usize;
+            }
+        }
+        self.start.push(n);
+        self.spans.clear();
+        self.spans.resize(n, [0, 0]);
+        let mut blocks = Vec::with_capacity(splats.len().div_ceil(Self::BLOCK));
+        let mut rest = &mut self.spans[..];
+        for b in (0..splats.len()).step_by(Self::BLOCK) {
+            let e = (b + Self::BLOCK).min(splats.len());
+            let (head, tail) = rest.split_at_mut(self.start[e] - self.start[b]);
+            blocks.push((&splats[b..e], head));
+            rest = tail;
+        }
+        blocks.into_par_iter().for_each(|(block, out)| {
+            let mut o = 0;
+            for s in block.iter().filter(|s| s.visible) {
+                let [bx0, by0, bx1, by1] = s.bbox.map(|v| v as usize);
+                for y in by0..by1 {
+                    let (a, b) = clip_span(row_setup(s, y as Real).span, bx0, bx1);
+                    out[o] = [a as u16, b as u16];
+                    o += 1;
+                }
+            }
+        });
+    }
+
+    /// Splat `k`'s columns at row `y`, within `lo..hi`; may be empty.
+    #[inline(always)]
+    fn columns(&self, k: usize, y0: usize, y: usize, lo: usize, hi: usize) -> (usize, usize) {
+        let [a, b] = self.spans[self.start[k] + y - y0];
+        ((a as usize).max(lo), (b as usize).min(hi))
+    }
+}
 
 /// What the backward pass needs of each pixel's forward pass.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -35,6 +91,7 @@ struct PixelState {
 }
 
 /// One tile's per-pixel compositing state (local index `(y - y0) * TILE + (x - x0)`).
+#[derive(Debug)]
 struct TileAcc {
     t: [Real; TILE * TILE],
     c: [[Real; 3]; TILE * TILE],
@@ -72,6 +129,7 @@ impl Default for TileAcc {
 /// per-pixel loop would); returns the splat-pixel evaluations.
 fn composite_tile(
     splats: &[Splat],
+    spans: &RowSpans,
     list: &[u32],
     [x0, y0, x1, y1]: [usize; 4],
     a: &mut TileAcc,
@@ -85,8 +143,11 @@ fn composite_tile(
         let (rx0, rx1) = (bx0.max(x0), bx1.min(x1));
         let (ry0, ry1) = (by0.max(y0), by1.min(y1));
         for y in ry0..ry1 {
-            let row = row_setup(s, y as Real);
-            let (cx0, cx1) = clip_span(row.span, rx0, rx1);
+            let (cx0, cx1) = spans.columns(k as usize, by0, y, rx0, rx1);
+            if cx0 >= cx1 {
+                continue;
+            }
+            let row = row_setup_unspanned(s, y as Real);
             for x in cx0..cx1 {
                 let l = (y - y0) * TILE + (x - x0);
                 if a.done[l] != u32::MAX {
@@ -166,22 +227,27 @@ impl Default for TileBack {
 /// pixels of each screen box; splat `pos`'s gradient goes to `out[pos]`.
 fn backward_tile(
     splats: &[Splat],
+    spans: &RowSpans,
     list: &[u32],
     [x0, y0, x1, y1]: [usize; 4],
     p: &mut TileBack,
     out: &mut [SplatGrad],
 ) {
     for pos in (0..list.len()).rev() {
-        let s = &splats[list[pos] as usize];
+        let k = list[pos] as usize;
+        let s = &splats[k];
         let [bx0, by0, bx1, by1] = s.bbox.map(|v| v as usize);
         let (rx0, rx1) = (bx0.max(x0), bx1.min(x1));
         let (ry0, ry1) = (by0.max(y0), by1.min(y1));
         let mut acc = SplatGrad::default();
         let t = &s.t;
         for y in ry0..ry1 {
+            let (cx0, cx1) = spans.columns(k, by0, y, rx0, rx1);
+            if cx0 >= cx1 {
+                continue;
+            }
             let yf = y as Real;
-            let row = row_setup(s, yf);
-            let (cx0, cx1) = clip_span(row.span, rx0, rx1);
+            let row = row_setup_unspanned(s, yf);
             for x in cx0..cx1 {
                 let l = (y - y0) * TILE + (x - x0);
                 let st = p.st[l];
@@ -276,6 +342,9 @@ fn backward_tile(
 #[derive(Debug, Default)]
 pub struct CpuRasteriser {
     splats: Vec<Splat>,
+    spans: RowSpans,
+    /// Per tile, the forward pass's staging accumulator.
+    tiles: Vec<Box<TileAcc>>,
     bins: TileBins,
     frame: Frame,
     state: Vec<PixelState>,
@@ -317,15 +386,32 @@ impl Rasteriser for CpuRasteriser {
         project(scene, view, sh_degree, &mut self.splats);
         let (w, h) = (view.width, view.height);
         self.bins.build(&self.splats, w, h);
+        self.spans.build(&self.splats);
         let projected = Instant::now();
         self.frame.reset(w, h);
         self.state.clear();
         self.state.resize(w * h, PixelState::default());
-        let rows = TILE * w;
         let splats = &self.splats;
+        let spans = &self.spans;
         let bins = &self.bins;
+        let n_tiles = bins.tiles_x * bins.tiles_y;
+        // Tiles in parallel (a tile row is too coarse a unit on few cores:
+        // the rows through the object hold most of the work), each into its
+        // own staging accumulator, then scattered into the frame by rows.
+        self.tiles.resize_with(n_tiles, Box::default);
+        let tile_box = |t: usize| {
+            let (tx, ty) = (t % bins.tiles_x, t / bins.tiles_x);
+            [tx * TILE, ty * TILE, ((tx + 1) * TILE).min(w), ((ty + 1) * TILE).min(h)]
+        };
+        let evaluations: u64 = self.tiles[..n_tiles]
+            .par_iter_mut()
+            .enumerate()
+            .map(|(t, acc)| composite_tile(splats, spans, bins.tile(t), tile_box(t), acc))
+            .sum();
+        let rows = TILE * w;
+        let tiles = &self.tiles;
         let f = &mut self.frame;
-        let evaluations: u64 = (
+        (
             f.rgb.par_chunks_mut(rows),
             f.alpha.par_chunks_mut(rows),
             f.depth_sum.par_chunks_mut(rows),
@@ -336,14 +422,11 @@ impl Rasteriser for CpuRasteriser {
         )
             .into_par_iter()
             .enumerate()
-            .map(|(ty, (rgb, alpha, dsum, dmed, normal, dist, state))| {
-                let mut evals = 0u64;
-                let mut acc = TileAcc::default();
-                let (y0, y1) = (ty * TILE, ((ty + 1) * TILE).min(h));
+            .for_each(|(ty, (rgb, alpha, dsum, dmed, normal, dist, state))| {
                 for tx in 0..bins.tiles_x {
-                    let list = bins.tile(ty * bins.tiles_x + tx);
-                    let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
-                    evals += composite_tile(splats, list, [x0, y0, x1, y1], &mut acc);
+                    let t = ty * bins.tiles_x + tx;
+                    let acc = &tiles[t];
+                    let [x0, y0, x1, y1] = tile_box(t);
                     for y in y0..y1 {
                         for x in x0..x1 {
                             let l = (y - y0) * TILE + (x - x0);
@@ -366,9 +449,7 @@ impl Rasteriser for CpuRasteriser {
                         }
                     }
                 }
-                evals
-            })
-            .sum();
+            });
         self.counts = RasterCounts {
             visible: self.splats.iter().filter(|s| s.visible).count(),
             tile_entries: self.bins.entries.len(),
@@ -405,29 +486,26 @@ impl Rasteriser for CpuRasteriser {
         self.entry_grads.clear();
         self.entry_grads
             .resize(bins.entries.len(), SplatGrad::default());
-        // Each tile row's slots, contiguous because tiles are row-major.
-        let mut chunks = Vec::with_capacity(bins.tiles_y);
+        // Each tile's slots, contiguous.
+        let n_tiles = bins.tiles_x * bins.tiles_y;
+        let mut chunks = Vec::with_capacity(n_tiles);
         let mut rest = &mut self.entry_grads[..];
-        for ty in 0..bins.tiles_y {
-            let a = bins.offsets[ty * bins.tiles_x];
-            let b = bins.offsets[(ty + 1) * bins.tiles_x];
-            let (head, tail) = rest.split_at_mut(b - a);
+        for t in 0..n_tiles {
+            let (head, tail) = rest.split_at_mut(bins.offsets[t + 1] - bins.offsets[t]);
             chunks.push(head);
             rest = tail;
         }
         let splats = &self.splats;
+        let spans = &self.spans;
         let state = &self.state;
         let bg = self.background;
-        chunks.par_iter_mut().enumerate().for_each(|(ty, slots)| {
-            let row_base = bins.offsets[ty * bins.tiles_x];
-            let (y0, y1) = (ty * TILE, ((ty + 1) * TILE).min(h));
-            let mut px = TileBack::default();
-            for tx in 0..bins.tiles_x {
-                let t_id = ty * bins.tiles_x + tx;
-                let list = bins.tile(t_id);
-                let local =
-                    &mut slots[bins.offsets[t_id] - row_base..bins.offsets[t_id + 1] - row_base];
+        chunks
+            .par_iter_mut()
+            .enumerate()
+            .for_each_init(Box::<TileBack>::default, |px, (t_id, local)| {
+                let (tx, ty) = (t_id % bins.tiles_x, t_id / bins.tiles_x);
                 let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                let (y0, y1) = (ty * TILE, ((ty + 1) * TILE).min(h));
                 for y in y0..y1 {
                     for x in x0..x1 {
                         let l = (y - y0) * TILE + (x - x0);
@@ -445,9 +523,8 @@ impl Rasteriser for CpuRasteriser {
                         px.t_after[l] = st.t_final;
                     }
                 }
-                backward_tile(splats, list, [x0, y0, x1, y1], &mut px, local);
-            }
-        });
+                backward_tile(splats, spans, bins.tile(t_id), [x0, y0, x1, y1], px, local);
+            });
         self.splat_grads.clear();
         self.splat_grads.resize(scene.len(), SplatGrad::default());
         for (e, &k) in bins.entries.iter().enumerate() {

@@ -68,6 +68,15 @@ fn cross(a: [Real; 3], b: [Real; 3]) -> [Real; 3] {
 /// The row setup of splat `s` at pixel row `y`.
 #[inline(always)]
 pub fn row_setup(s: &Splat, y: Real) -> RowSetup {
+    let mut r = row_setup_unspanned(s, y);
+    r.span = row_span(s, r.qa, r.qb, r.dy2);
+    r
+}
+
+/// [`row_setup`] without the column span (left as everything): for callers
+/// that computed the span once already.
+#[inline(always)]
+pub fn row_setup_unspanned(s: &Splat, y: Real) -> RowSetup {
     let t = &s.t;
     let hy = [
         y * t[2][0] - t[1][0],
@@ -83,7 +92,7 @@ pub fn row_setup(s: &Splat, y: Real) -> RowSetup {
         qa,
         qb,
         dy2,
-        span: row_span(s, qa, qb, dy2),
+        span: [Real::NEG_INFINITY, Real::INFINITY],
     }
 }
 
