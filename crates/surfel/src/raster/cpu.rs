@@ -75,6 +75,41 @@ impl RowSpans {
     }
 }
 
+/// Asks for the cache line at `p` ahead of its use: a tile list visits its
+/// splats in depth order, so each entry's splat and row spans are a cache
+/// miss that the long per-entry loop leaves the CPU no chance to overlap.
+#[inline(always)]
+fn prefetch<T>(p: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is a hint; it reads nothing and cannot fault.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>((p as *const T).cast::<i8>());
+        _mm_prefetch::<_MM_HINT_T0>((p as *const T).cast::<i8>().wrapping_add(64));
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
+/// Prefetches what the entry `pos + 2` of `list` will read first, and the
+/// row spans of entry `pos + 1`.
+#[inline(always)]
+fn prefetch_entry(splats: &[Splat], spans: &RowSpans, list: &[u32], pos: usize, step: isize) {
+    let ahead = |d: isize| {
+        let q = pos as isize + d * step;
+        (q >= 0 && (q as usize) < list.len()).then(|| list[q as usize] as usize)
+    };
+    if let Some(k) = ahead(2) {
+        prefetch(&splats[k]);
+        prefetch(&spans.start[k]);
+    }
+    if let Some(k) = ahead(1) {
+        if let Some(first) = spans.spans.get(spans.start[k]) {
+            prefetch(first);
+        }
+    }
+}
+
 /// What the backward pass needs of each pixel's forward pass.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct PixelState {
@@ -138,6 +173,7 @@ fn composite_tile(
     let mut active = (x1 - x0) * (y1 - y0);
     let mut evals = 0u64;
     for (pos, &k) in list.iter().enumerate() {
+        prefetch_entry(splats, spans, list, pos, 1);
         let s = &splats[k as usize];
         let [bx0, by0, bx1, by1] = s.bbox.map(|v| v as usize);
         let (rx0, rx1) = (bx0.max(x0), bx1.min(x1));
@@ -234,6 +270,7 @@ fn backward_tile(
     out: &mut [SplatGrad],
 ) {
     for pos in (0..list.len()).rev() {
+        prefetch_entry(splats, spans, list, pos, -1);
         let k = list[pos] as usize;
         let s = &splats[k];
         let [bx0, by0, bx1, by1] = s.bbox.map(|v| v as usize);
