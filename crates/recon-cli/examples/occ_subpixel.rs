@@ -1,0 +1,104 @@
+//! Issue 18: how much of the gap between cc and BiNI on the touching scenes of
+//! the occlusion suite depends on where the parts' creases fall between pixel
+//! centres. Renders each touching scene with the principal point moved by a
+//! fraction of a pixel (the whole image shifts by that much; the surfaces and
+//! the truth are the same), integrates with BiNI (reference mode) and cc, and
+//! prints MADE (one median scale, mm) per shift.
+//!
+//!     cargo run --release -p relief-recon-cli --example occ_subpixel -- [DOWNSCALE [SCENE [MIN_EDGES [CONTESTED]]]]
+//!
+//! SCENE filters by name prefix (default: occ09-occ13); MIN_EDGES and
+//! CONTESTED override `CcParams::consensus_min_edges` / `_contested`.
+
+use relief_bini::{integrate, integrate_cc, BiniParams, CcParams};
+use relief_geom::{DepthMap, Projection};
+use relief_synth::{
+    compose_scene, diligent_camera_downscaled, occlusion_suite, rasterize, PartShape, Pose, Shading,
+};
+
+/// MADE after one median scale (BiNI's protocol).
+fn made(depth: &DepthMap, gt: &DepthMap) -> f64 {
+    let pairs: Vec<(f64, f64)> = depth
+        .as_slice()
+        .iter()
+        .zip(gt.as_slice())
+        .filter(|(d, g)| d.is_finite() && g.is_finite() && **g > 0.0 && **d > 0.0)
+        .map(|(&d, &g)| (g, d))
+        .collect();
+    let mut r: Vec<f64> = pairs.iter().map(|(g, d)| g / d).collect();
+    r.sort_by(f64::total_cmp);
+    let s = r[r.len() / 2];
+    pairs.iter().map(|(g, d)| (g - s * d).abs()).sum::<f64>() / pairs.len() as f64
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let downscale: usize = args.first().map_or(Ok(1), |a| a.parse())?;
+    let filter = args.get(1).cloned();
+    let defaults = CcParams::default();
+    let cc_params = CcParams {
+        consensus_min_edges: args
+            .get(2)
+            .map_or(Ok(defaults.consensus_min_edges), |a| a.parse())?,
+        consensus_contested: args
+            .get(3)
+            .map_or(Ok(defaults.consensus_contested), |a| a.parse())?,
+        ..defaults
+    };
+    let (k0, w, h) = diligent_camera_downscaled(downscale);
+    let bunny = std::path::PathBuf::from("../shared/data/stanford-bunny/stanford-bunny.obj");
+    let spot = std::path::PathBuf::from("../shared/data/keenan-spot/spot_triangulated.obj");
+    println!("| scene | shift (px, x / y) | BiNI | cc | cc / BiNI |");
+    println!("|---|---|---|---|---|");
+    let mut sums = [0.0f64; 2];
+    let mut count = 0;
+    for scene in occlusion_suite().into_iter().filter(|s| match &filter {
+        Some(f) => s.name.starts_with(f.as_str()),
+        None => ["occ09", "occ10", "occ11", "occ12", "occ13"]
+            .iter()
+            .any(|n| s.name.starts_with(n)),
+    }) {
+        let meshes: Vec<_> = scene
+            .parts
+            .iter()
+            .map(|p| match p.shape {
+                PartShape::Bunny => relief_io::read_obj(bunny.as_ref()),
+                PartShape::Spot => relief_io::read_obj(spot.as_ref()),
+                s => Ok(s.primitive_mesh().expect("a primitive part")),
+            })
+            .collect::<Result<_, _>>()?;
+        let refs: Vec<_> = meshes.iter().collect();
+        let composed = compose_scene(&scene.parts, &refs, &scene.view());
+        for (dx, dy) in [
+            (0.0, 0.0),
+            (0.0, 0.25),
+            (0.0, 0.5),
+            (0.0, 0.75),
+            (0.37, 0.61),
+        ] {
+            let mut k = k0;
+            k.cx += dx;
+            k.cy += dy;
+            let r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
+            let projection = Projection::Perspective(k);
+            let bini = integrate(&r.normals, &r.mask, &projection, &BiniParams::default())?;
+            let cc = integrate_cc(&r.normals, &r.mask, &projection, &cc_params, &mut |_| {})?;
+            let (mb, mc) = (made(&bini.depth, &r.depth), made(&cc.depth, &r.depth));
+            sums[0] += mb;
+            sums[1] += mc;
+            count += 1;
+            println!(
+                "| {} | {dx} / {dy} | {mb:.3} | {mc:.3} | {:.2} |",
+                scene.name,
+                mc / mb
+            );
+        }
+    }
+    println!(
+        "mean over {count}: BiNI {:.3}, cc {:.3} ({:+.0} %)",
+        sums[0] / count as f64,
+        sums[1] / count as f64,
+        100.0 * (sums[1] / sums[0] - 1.0)
+    );
+    Ok(())
+}
