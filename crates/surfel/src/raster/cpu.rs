@@ -438,7 +438,12 @@ impl Rasteriser for CpuRasteriser {
         self.tiles.resize_with(n_tiles, Box::default);
         let tile_box = |t: usize| {
             let (tx, ty) = (t % bins.tiles_x, t / bins.tiles_x);
-            [tx * TILE, ty * TILE, ((tx + 1) * TILE).min(w), ((ty + 1) * TILE).min(h)]
+            [
+                tx * TILE,
+                ty * TILE,
+                ((tx + 1) * TILE).min(w),
+                ((ty + 1) * TILE).min(h),
+            ]
         };
         let evaluations: u64 = self.tiles[..n_tiles]
             .par_iter_mut()
@@ -536,10 +541,9 @@ impl Rasteriser for CpuRasteriser {
         let spans = &self.spans;
         let state = &self.state;
         let bg = self.background;
-        chunks
-            .par_iter_mut()
-            .enumerate()
-            .for_each_init(Box::<TileBack>::default, |px, (t_id, local)| {
+        chunks.par_iter_mut().enumerate().for_each_init(
+            Box::<TileBack>::default,
+            |px, (t_id, local)| {
                 let (tx, ty) = (t_id % bins.tiles_x, t_id / bins.tiles_x);
                 let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
                 let (y0, y1) = (ty * TILE, ((ty + 1) * TILE).min(h));
@@ -561,7 +565,8 @@ impl Rasteriser for CpuRasteriser {
                     }
                 }
                 backward_tile(splats, spans, bins.tile(t_id), [x0, y0, x1, y1], px, local);
-            });
+            },
+        );
         self.splat_grads.clear();
         self.splat_grads.resize(scene.len(), SplatGrad::default());
         for (e, &k) in bins.entries.iter().enumerate() {
