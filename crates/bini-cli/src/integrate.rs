@@ -43,6 +43,8 @@ pub enum SolverArg {
     Reference,
     /// Each IRLS system solved to a relative residual of 1e-6 (CG preconditioned by algebraic multigrid); IRLS stops when the energy's relative change over 10 steps is below 10 x --tol, or at 300 steps. It ends at a lower BiNI energy, which is not a better surface where parts meet only at depth jumps no normal sees (their relative depths are then unknown: give --depth-prior with a large --lambda1, e.g. 1e6).
     Exact,
+    /// Each IRLS system solved directly by sparse Cholesky (faer: ordering and symbolic analysis once, a numeric factorisation per step), with the exact mode's stop rule and cap: the oracle of the exact mode, slower and larger on big masks.
+    Direct,
 }
 
 /// Integrate a normal map into depth (NPY, EXR), a mesh (PLY, OBJ), pictures and a JSON report.
@@ -74,10 +76,10 @@ pub struct IntegrateArgs {
     /// Stop when the relative energy change is below this.
     #[arg(long, default_value_t = relief_bini::DEFAULT_TOL)]
     pub tol: f64,
-    /// Maximum IRLS iterations [default: 150 (reference solver), 300 (exact)].
+    /// Maximum IRLS iterations [default: 150 (reference solver), 300 (exact, direct)].
     #[arg(long)]
     pub max_iter: Option<usize>,
-    /// Stop when the energy's relative change over this many IRLS steps is below that many times --tol [default: 1 (reference solver, the authors' rule), 10 (exact)].
+    /// Stop when the energy's relative change over this many IRLS steps is below that many times --tol [default: 1 (reference solver, the authors' rule), 10 (exact, direct)].
     #[arg(long)]
     pub stop_window: Option<usize>,
     /// Inner solver.
@@ -250,6 +252,7 @@ impl IntegrateArgs {
         let base = match self.solver {
             SolverArg::Reference => BiniParams::default(),
             SolverArg::Exact => BiniParams::exact(),
+            SolverArg::Direct => BiniParams::direct(),
         };
         BiniParams {
             k: self.k,

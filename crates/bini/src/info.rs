@@ -48,6 +48,15 @@ pub enum BiniError {
     /// A parameter is out of range.
     #[error("invalid parameter: {0}")]
     InvalidParameter(String),
+    /// The direct solver's Cholesky factorisation met a system that is not
+    /// positive definite (after fixing each free constant, see
+    /// [`Solver::Direct`]).
+    #[error("direct solve: the IRLS system is not positive definite ({0})")]
+    NotPositiveDefinite(String),
+    /// The direct solver could not be set up (its symbolic analysis or its
+    /// workspace, e.g. out of memory).
+    #[error("direct solver failed: {0}")]
+    DirectSolverFailed(String),
 }
 
 /// Pixels removed from the domain, by cause.

@@ -14,8 +14,8 @@
 //! through [`integrate_method`].
 //!
 //! Key items: [`integrate`], [`BiniParams`] (paper defaults), [`BiniOutput`]
-//! (depth, weights, [`BiniInfo`]), [`Solver`] (the reference inner solve or an
-//! exact one).
+//! (depth, weights, [`BiniInfo`]), [`Solver`] (the reference inner solve, an
+//! exact iterative one, or a direct sparse Cholesky one).
 //!
 //! ```
 //! use relief_bini::{integrate, BiniParams};
@@ -49,6 +49,7 @@
 mod amg;
 pub mod baselines;
 mod cc;
+mod direct;
 mod domain;
 mod exact;
 mod info;
@@ -239,7 +240,11 @@ pub fn integrate_with_progress(
             normals.width(),
             threads > 1,
         )),
-        Solver::Reference => None,
+        Solver::Reference | Solver::Direct => None,
+    };
+    let mut direct_solver = match params.solver {
+        Solver::Direct => Some(direct::DirectSolver::new(&problem.graph, threads)?),
+        Solver::Reference | Solver::Exact => None,
     };
 
     let mut info = BiniInfo {
@@ -284,8 +289,12 @@ pub fn integrate_with_progress(
             &mut rhs,
         );
         let t1 = Instant::now();
-        let cg = match exact_solver.as_mut() {
-            None => {
+        let cg = match (exact_solver.as_mut(), direct_solver.as_mut()) {
+            (_, Some(d)) => {
+                let has_prior = |i: usize| prior.as_ref().is_some_and(|v| v[i].is_finite());
+                d.solve(&problem.graph, &stencil, &rhs, &mut z, &has_prior)?
+            }
+            (None, None) => {
                 pcg::jacobi_inverse(&stencil.diag, &mut inv_diag);
                 pcg::solve(
                     &pcg::StencilOp {
@@ -302,7 +311,7 @@ pub fn integrate_with_progress(
                     &mut work,
                 )
             }
-            Some(s) => s.solve(&problem, &stencil, &rhs, &mut z, params.cg_max_iter),
+            (Some(s), None) => s.solve(&problem, &stencil, &rhs, &mut z, params.cg_max_iter),
         };
         let t2 = Instant::now();
         let energy = problem::reweight(&problem, &z, params.k, &mut w_u, &mut w_v);

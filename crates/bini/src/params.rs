@@ -42,14 +42,23 @@ pub enum Solver {
     /// exact inner solves. A different answer than the reference's, reaching a
     /// lower energy when run with [`BiniParams::exact`]'s stop rule.
     Exact,
+    /// Each IRLS step's system solved directly by a sparse Cholesky
+    /// factorisation (faer; fill-reducing ordering and symbolic analysis
+    /// once, a numeric factorisation per step), each piece's free constant
+    /// held at its current value. The oracle of [`Solver::Exact`]: the same
+    /// IRLS trajectory without an inner tolerance, at the cost of the
+    /// factor's fill-in (time and memory grow faster than the pixel count).
+    /// Run with [`BiniParams::direct`]'s stop rule (the exact mode's).
+    Direct,
 }
 
 impl Solver {
-    /// `"reference"` or `"exact"`.
+    /// `"reference"`, `"exact"` or `"direct"`.
     pub fn name(self) -> &'static str {
         match self {
             Solver::Reference => "reference",
             Solver::Exact => "exact",
+            Solver::Direct => "direct",
         }
     }
 }
@@ -133,6 +142,15 @@ impl BiniParams {
             stop_window: EXACT_STOP_WINDOW,
             max_iter: EXACT_MAX_ITER,
             ..Self::default()
+        }
+    }
+
+    /// [`Solver::Direct`] with the exact mode's stop rule and cap, so that
+    /// the two differ only in how each step is solved.
+    pub fn direct() -> Self {
+        Self {
+            solver: Solver::Direct,
+            ..Self::exact()
         }
     }
 }
