@@ -111,7 +111,8 @@ pub struct BiniParams {
     /// Worker threads of the inner solve (`0`: automatic, up to two, one per
     /// 8k unknowns). The exact solver only tells one from more: above 1 it
     /// runs on rayon's pool, with all of that pool's threads. Results do not
-    /// depend on it.
+    /// depend on it. The direct solver factorises on this many of rayon's
+    /// threads.
     pub threads: usize,
 }
 
