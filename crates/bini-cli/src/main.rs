@@ -23,7 +23,7 @@ struct Cli {
 enum Command {
     /// Integrate a normal map into a depth map and a mesh.
     Integrate(integrate::IntegrateArgs),
-    /// Run every object of a BiNI-layout data folder in both solver modes and print a table.
+    /// Run every object of a BiNI-layout data folder in every solver mode, print a table, and fail when a run leaves the recorded reference.
     Bench(bench::BenchArgs),
     /// Run every integration method on every object of a folder and print one table.
     Compare(compare::CompareArgs),

@@ -1,10 +1,12 @@
 //! `bini bench` on a folder whose object has no K.txt: `cc` is skipped unless
 //! `--stand-in-focal` gives it a centred pinhole, and that stand-in camera is
-//! the one an explicit K.txt with the same numbers gives.
+//! the one an explicit K.txt with the same numbers gives. The bench fails
+//! when a run leaves the recorded reference, and the direct solver's rows
+//! stand beside the exact mode's.
 
 mod common;
 
-use common::{bini_ok, sample, stdout_json, Scratch};
+use common::{bini, bini_ok, describe, sample, stdout_json, Scratch};
 use serde_json::Value;
 
 /// The sample's normal map and mask (160 x 120), without its K.txt.
@@ -107,4 +109,109 @@ fn the_reference_mode_prints_its_ns_per_pixel_per_cg_iteration() {
     // A CG iteration touches a few vectors per pixel: well above 0.1 ns and
     // far below a microsecond on any machine this runs on.
     assert!((0.1..1000.0).contains(&ns), "{ns} ns in {line}");
+}
+
+/// A reference folder recording `energies` for the object `obj`.
+fn reference_with(scratch: &Scratch, tag: &str, energies: &[f64]) -> std::path::PathBuf {
+    let dir = scratch.join(tag);
+    std::fs::create_dir_all(dir.join("bini-upstream/obj")).unwrap();
+    npyz::to_file_1d(
+        dir.join("bini-upstream/obj/energy.npy"),
+        energies.iter().copied(),
+    )
+    .unwrap();
+    dir
+}
+
+#[test]
+fn the_bench_fails_when_a_run_leaves_the_recorded_reference() {
+    let scratch = Scratch::new("bench-parity");
+    let data = folder_without_camera(&scratch);
+    let obj = scratch.join("data/obj");
+    // What the reference mode gives on this object (the process is
+    // deterministic): its per-step energies stand in for the upstream's.
+    let report = stdout_json(&bini_ok([
+        "integrate".as_ref(),
+        obj.join("normal_map.png").as_os_str(),
+        "--mask".as_ref(),
+        obj.join("mask.png").as_os_str(),
+        "--quiet".as_ref(),
+        "--json".as_ref(),
+        "-o".as_ref(),
+        scratch.join("out").as_os_str(),
+    ]));
+    let energies: Vec<f64> = report["energies"]
+        .as_array()
+        .expect("report.energies")
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(
+        energies.len() as u64,
+        report["iterations"].as_u64().unwrap()
+    );
+    let last = *energies.last().unwrap();
+    let run = |reference: &std::path::Path, modes: &str| {
+        bini([
+            "bench".as_ref(),
+            data.as_os_str(),
+            "--modes".as_ref(),
+            modes.as_ref(),
+            "--repeat".as_ref(),
+            "1".as_ref(),
+            "--reference".as_ref(),
+            reference.as_os_str(),
+        ])
+    };
+
+    // Matching: every mode passes (exact and direct end no higher).
+    let good = reference_with(&scratch, "good", &energies);
+    let out = run(&good, "reference,exact,direct");
+    assert!(out.status.success(), "{}", describe(&out));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        text.lines()
+            .filter(|l| l.starts_with("obj ") && l.ends_with(" ok"))
+            .count(),
+        3,
+        "{text}"
+    );
+    assert!(
+        text.lines()
+            .any(|l| l.starts_with("direct (Cholesky) vs exact (AMG-CG), obj: ")),
+        "{text}"
+    );
+
+    // One IRLS step more recorded: the reference mode fails, naming it.
+    let mut longer = energies.clone();
+    longer.push(last);
+    let out = run(&reference_with(&scratch, "longer", &longer), "reference");
+    assert!(!out.status.success(), "{}", describe(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("left the recorded reference"), "{err}");
+    assert!(
+        err.contains(&format!(
+            "obj (reference): {} IRLS iterations, recorded {}",
+            energies.len(),
+            longer.len()
+        )),
+        "{err}"
+    );
+
+    // A recorded energy 2e-4 lower: the reference mode is off by more than
+    // its tolerance, and the exact mode now ends above it.
+    let mut lower = energies.clone();
+    *lower.last_mut().unwrap() = last * (1.0 - 2e-4);
+    let out = run(
+        &reference_with(&scratch, "lower", &lower),
+        "reference,exact",
+    );
+    assert!(!out.status.success(), "{}", describe(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("2 run(s) left the recorded reference"),
+        "{err}"
+    );
+    assert!(err.contains("obj (reference): energy"), "{err}");
+    assert!(err.contains("obj (exact): energy"), "{err}");
 }

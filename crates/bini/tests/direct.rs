@@ -139,7 +139,7 @@ fn separate_pieces_and_priors() {
 
     // The true depth + 5 as a prior on every 7th pixel of the left square.
     let prior = Grid::from_fn(W, H, |c, row| {
-        if mask.at(c, row) && c < 50 && (row * W + c) % 7 == 0 {
+        if mask.at(c, row) && c < 50 && (row * W + c).is_multiple_of(7) {
             r.depth.at(c, row) + 5.0
         } else {
             f64::NAN
