@@ -1,5 +1,5 @@
-//! Laws of the point-set scores (`chamfer`), and a timing of the DTU
-//! protocol at full scale (`#[ignore]`d; run with
+//! Laws of the point-set scores (`chamfer`), the DTU protocol's scores on a
+//! small sphere, and a timing of it at full scale (`#[ignore]`d; run with
 //! `cargo test -p relief-metrics --release --test chamfer -- --ignored --nocapture`).
 
 mod common;
@@ -107,8 +107,42 @@ fn a_shifted_plane_scores_the_shift() {
     assert_eq!(tight.threshold, 0.5 * d);
 }
 
+/// The DTU protocol on a sphere of the full-scale run's shape at a fifth of
+/// its size (radius 30 mm, 200 x 200 vertices: the same 0.5-0.9 mm edges;
+/// 100k ground-truth points: about the same 0.35 mm spacing; the plane and
+/// the unobservable bottom scaled alike), so the scores obey the same bounds
+/// in CI: the distances are the gaps between ground-truth samples (a few
+/// tenths of a mm) plus the facets' sagitta (below 0.004 mm here).
 #[test]
-#[ignore = "timing at DTU scale: about 10 s"]
+fn dtu_protocol_on_a_small_sphere() {
+    let centre = [0.0, 0.0, 700.0];
+    let radius = 30.0;
+    let mesh = sphere(centre, radius, 200, 200);
+    let gt = sample_mesh_uniform(&sphere(centre, radius, 300, 300), 100_000, 17);
+    let n = 40;
+    let origin = centre.map(|c| c - 40.0);
+    let mut data = Vec::with_capacity(n * n * n);
+    for k in 0..n {
+        for _ in 0..n * n {
+            data.push(origin[2] + 2.0 * k as f64 > centre[2] - 20.0);
+        }
+    }
+    let observable = VoxelMask::new([n; 3], origin, 2.0, data).unwrap();
+    let plane = [0.0, 0.0, 1.0, -(centre[2] - 26.0)];
+    let s = dtu_evaluate(&mesh, &gt, &observable, plane, &DtuParams::default()).unwrap();
+    println!(
+        "small sphere: accuracy {:.4} mm, completeness {:.4} mm, F {:.4}, {} predicted / {} GT points evaluated",
+        s.accuracy_mm, s.completeness_mm, s.fscore, s.pred_points_evaluated, s.gt_points_evaluated
+    );
+    assert!(
+        s.pred_points_evaluated > 1000 && s.gt_points_evaluated > 1000,
+        "{s:?}"
+    );
+    assert!(s.accuracy_mm < 0.2 && s.completeness_mm < 0.3, "{s:?}");
+}
+
+#[test]
+#[ignore = "a timing run at DTU scale (about 10 s on 2 cores), not a test: read its printed seconds with --ignored --nocapture; its score bounds run in dtu_protocol_on_a_small_sphere"]
 fn dtu_protocol_at_full_scale() {
     // A DTU-sized object: a sphere of radius 150 mm, 1000 x 1000 vertices
     // (about 1 M, 2 M triangles, edges 0.5-0.9 mm, 4 grid samples per

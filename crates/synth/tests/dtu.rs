@@ -580,11 +580,37 @@ fn degradations_compose_and_keep_normals_facing() {
     );
 }
 
+/// The observability volume is a function of the cameras and depths alone:
+/// computed twice from the scene's cameras and depth maps (in parallel) it
+/// is the same voxel for voxel, on both objects of the small rig. (The
+/// scene's own volume is not this raw one: `render_dtu_scene` also marks
+/// the voxels around every unprojected depth, so the full-size timing run's
+/// former `assert_eq!(again, scene.observable)` could not hold; it never ran.)
+#[test]
+fn the_observable_volume_is_deterministic() {
+    let params = small_params();
+    for scene in [sphere_scene(), bunny_scene()] {
+        let bounds = scene.observable.bounds();
+        let volume = || {
+            observable_volume(
+                &scene.cameras_mm,
+                &scene.depth,
+                bounds,
+                params.voxel_size_mm,
+                params.observable_margin_mm,
+            )
+        };
+        let (a, b) = (volume(), volume());
+        assert!(a.data.iter().any(|&v| v), "something is observed");
+        assert_eq!(a, b);
+    }
+}
+
 /// The timings of the brief: 49 views of the bunny at 400 x 300 and at
 /// 1600 x 1200. `cargo test -p relief-synth --release --test dtu --
 /// --ignored --nocapture`.
 #[test]
-#[ignore]
+#[ignore = "a timing run (minutes at 1600 x 1200), not a test: read its printed seconds with --ignored --nocapture; the volume's determinism is tested by the_observable_volume_is_deterministic"]
 fn bunny_49_views_timing() {
     let mesh = relief_io::read_obj(&shared_data("stanford-bunny/stanford-bunny.obj")).unwrap();
     for (w, h) in [(400, 300), (1600, 1200)] {
@@ -613,7 +639,7 @@ fn bunny_49_views_timing() {
             params.observable_margin_mm,
         );
         let t_volume = t1.elapsed().as_secs_f64();
-        assert_eq!(again, scene.observable);
+        assert!(again.data.iter().any(|&v| v));
         let t2 = Instant::now();
         let (samples, _) = sample_mesh_surface(&scene.object_mm, params.gt_spacing_mm);
         let t_samples = t2.elapsed().as_secs_f64();

@@ -532,7 +532,7 @@ fn bunny_cast_shadows_are_clean_and_present() {
 /// shadows. `cargo test -p relief-synth --release --test photometric --
 /// --ignored --nocapture`.
 #[test]
-#[ignore]
+#[ignore = "a timing run at 612 x 512 with 96 lights, not a test: read its printed seconds with --ignored --nocapture"]
 fn bunny_full_size_96_lights_timing() {
     let (mesh, pose) = fitted("stanford-bunny/stanford-bunny.obj");
     let (k, w, h) = diligent_camera();
