@@ -42,14 +42,23 @@ pub enum Solver {
     /// exact inner solves. A different answer than the reference's, reaching a
     /// lower energy when run with [`BiniParams::exact`]'s stop rule.
     Exact,
+    /// Each IRLS step's system solved directly by a sparse Cholesky
+    /// factorisation (faer; fill-reducing ordering and symbolic analysis
+    /// once, a numeric factorisation per step), each piece's free constant
+    /// held at its current value. The oracle of [`Solver::Exact`]: the same
+    /// IRLS trajectory without an inner tolerance, at the cost of the
+    /// factor's fill-in (time and memory grow faster than the pixel count).
+    /// Run with [`BiniParams::direct`]'s stop rule (the exact mode's).
+    Direct,
 }
 
 impl Solver {
-    /// `"reference"` or `"exact"`.
+    /// `"reference"`, `"exact"` or `"direct"`.
     pub fn name(self) -> &'static str {
         match self {
             Solver::Reference => "reference",
             Solver::Exact => "exact",
+            Solver::Direct => "direct",
         }
     }
 }
@@ -102,7 +111,8 @@ pub struct BiniParams {
     /// Worker threads of the inner solve (`0`: automatic, up to two, one per
     /// 8k unknowns). The exact solver only tells one from more: above 1 it
     /// runs on rayon's pool, with all of that pool's threads. Results do not
-    /// depend on it.
+    /// depend on it. The direct solver factorises on this many of rayon's
+    /// threads.
     pub threads: usize,
 }
 
@@ -133,6 +143,15 @@ impl BiniParams {
             stop_window: EXACT_STOP_WINDOW,
             max_iter: EXACT_MAX_ITER,
             ..Self::default()
+        }
+    }
+
+    /// [`Solver::Direct`] with the exact mode's stop rule and cap, so that
+    /// the two differ only in how each step is solved.
+    pub fn direct() -> Self {
+        Self {
+            solver: Solver::Direct,
+            ..Self::exact()
         }
     }
 }
