@@ -1,6 +1,7 @@
 //! `bini compare`: every integration method on every object of a BiNI-layout
 //! folder, one table, and per object a picture of the depth-error maps of
-//! all methods side by side.
+//! all methods side by side, titled, on one scale with a labelled colour
+//! bar.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -8,7 +9,7 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use relief_bini::{BiniParams, Method};
-use relief_geom::{Grid, NormalFrame, Projection};
+use relief_geom::{NormalFrame, Projection};
 use relief_metrics::Alignment;
 use serde_json::{json, Value};
 
@@ -98,7 +99,7 @@ impl CompareArgs {
                 .find(|p| p.exists())
                 .map(|p| relief_io::read_depth(&p))
                 .transpose()?;
-            let mut panels = Vec::new();
+            let (mut panels, mut titles) = (Vec::new(), Vec::new());
             for &m in &self.methods {
                 let spectral = matches!(m, CompareMethod::Fc | CompareMethod::Dct);
                 let perspective = matches!(projection, Projection::Perspective(_));
@@ -115,7 +116,7 @@ impl CompareArgs {
                     &mut |_| {},
                 )?;
                 let seconds = t0.elapsed().as_secs_f64();
-                let surface = relief_metrics::surface_normals(&out.depth, &projection);
+                let surface = relief_normals::surface_normals(&out.depth, &projection);
                 let mae = relief_metrics::angular_error(&surface, &normals, &out.domain)
                     .map(|s| s.mean_deg);
                 let (labels, _) = out.domain.components();
@@ -126,10 +127,12 @@ impl CompareArgs {
                 let stats = gt
                     .as_ref()
                     .and_then(|g| relief_metrics::depth_error(&out.depth, g, &labels, alignment));
-                if let (Some(g), Some(s)) = (&gt, &stats) {
-                    panels.push(error_map(&out.depth, g, &labels, alignment, s));
-                }
                 let method = format!("{m:?}").to_lowercase();
+                if let (Some(g), Some(s)) = (&gt, &stats) {
+                    let map = relief_metrics::depth_error_map(&out.depth, g, &labels, alignment, s);
+                    panels.push(map);
+                    titles.push(method.clone());
+                }
                 let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
                 if !self.json {
                     println!(
@@ -154,7 +157,13 @@ impl CompareArgs {
                 let file = self
                     .output
                     .join(format!("{}_depth_error.png", name.replace('/', "_")));
-                write_panels(&file, &panels)?;
+                // One turbo scale from 0 to the 99th percentile of all
+                // errors, a labelled colour bar, each panel titled with
+                // its method.
+                let titles: Vec<&str> = titles.iter().map(String::as_str).collect();
+                let unit = crate::outputs::depth_unit(&projection);
+                let picture = relief_viz::heatmap(&panels, &titles, unit, None)?;
+                relief_io::write_rgb_png(&file, &picture.image)?;
             }
         }
         if self.json {
@@ -162,64 +171,4 @@ impl CompareArgs {
         }
         Ok(())
     }
-}
-
-/// |aligned depth - gt| per pixel (NaN where either is missing).
-fn error_map(
-    est: &Grid<f64>,
-    gt: &Grid<f64>,
-    labels: &Grid<Option<u32>>,
-    alignment: Alignment,
-    stats: &relief_metrics::DepthErrorStats,
-) -> Grid<f64> {
-    Grid::from_fn(est.width(), est.height(), |c, r| {
-        let (e, g) = (est.at(c, r), gt.at(c, r));
-        let Some(label) = labels.at(c, r) else {
-            return f64::NAN;
-        };
-        let Some(group) = stats.groups.iter().find(|gr| gr.label == label) else {
-            return f64::NAN;
-        };
-        let aligned = match alignment {
-            Alignment::Scale => e * group.offset_or_scale,
-            Alignment::Offset => e + group.offset_or_scale,
-            Alignment::None => e,
-        };
-        (aligned - g).abs()
-    })
-}
-
-/// The maps side by side on one colour scale (turbo, 0 to the 99th
-/// percentile of all errors), 4 px apart, black where undefined.
-fn write_panels(path: &std::path::Path, panels: &[Grid<f64>]) -> Result<()> {
-    let (w, h) = panels[0].size();
-    let mut all: Vec<f64> = panels
-        .iter()
-        .flat_map(|p| p.as_slice().iter().copied().filter(|v| v.is_finite()))
-        .collect();
-    all.sort_by(f64::total_cmp);
-    let top = all
-        .get(all.len() * 99 / 100)
-        .copied()
-        .unwrap_or(1.0)
-        .max(f64::MIN_POSITIVE);
-    let gap = 4;
-    let total_w = panels.len() * w + (panels.len() - 1) * gap;
-    let mut rgb = vec![255u8; total_w * h * 3];
-    for (k, p) in panels.iter().enumerate() {
-        for r in 0..h {
-            for c in 0..w {
-                let v = p.at(c, r);
-                let px = if v.is_finite() {
-                    relief_io::turbo(v / top)
-                } else {
-                    [0, 0, 0]
-                };
-                let i = (r * total_w + k * (w + gap) + c) * 3;
-                rgb[i..i + 3].copy_from_slice(&px);
-            }
-        }
-    }
-    relief_io::write_png_rgb8(path, total_w, h, &rgb)?;
-    Ok(())
 }

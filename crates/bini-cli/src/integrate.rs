@@ -329,7 +329,7 @@ impl IntegrateArgs {
         .map_err(|e| self.explain(e))?;
         bar.finish_and_clear();
 
-        // Mesh (then its files), scores and the other files are independent:
+        // Mesh (then its files and its picture), scores and the other files are independent:
         // all three run side by side. Each phase's seconds are its own; they
         // overlap, and `total` is the wall time.
         let files = staging.files(self.obj, self.gltf)?;
@@ -340,7 +340,11 @@ impl IntegrateArgs {
                 let mesh_seconds = t.elapsed().as_secs_f64();
                 let t = Instant::now();
                 let written = files.write_mesh(&mesh).map(|()| t.elapsed().as_secs_f64());
-                (mesh, mesh_seconds, written)
+                let t = Instant::now();
+                let pictured = files
+                    .write_mesh_picture(&mesh, &inputs.projection, out.depth.size())
+                    .map(|()| t.elapsed().as_secs_f64());
+                (mesh, mesh_seconds, written, pictured)
             },
             || {
                 rayon::join(
@@ -358,7 +362,8 @@ impl IntegrateArgs {
                 )
             },
         );
-        let (mesh, mesh_seconds, mesh_written) = meshed;
+        let (mesh, mesh_seconds, mesh_written, render_seconds) = meshed;
+        let render_seconds = render_seconds?;
         let (metrics, metrics_seconds) = scored;
         let write_seconds = written? + mesh_written?;
         let mut report = report::build(self, &inputs, &out, &mesh, &params);
@@ -368,6 +373,7 @@ impl IntegrateArgs {
             &out,
             inputs.read_seconds,
             mesh_seconds,
+            render_seconds,
             metrics_seconds,
             write_seconds,
             t_start.elapsed().as_secs_f64(),

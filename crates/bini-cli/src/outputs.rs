@@ -5,13 +5,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use relief_bini::BiniOutput;
-use relief_geom::TriMesh;
+use relief_geom::{Projection, TriMesh};
 use relief_io::Staging;
 
 use crate::integrate::Inputs;
 
 /// Files written into OUT (the contract other tools read).
-pub const OUTPUT_FILES: [&str; 8] = [
+pub const OUTPUT_FILES: [&str; 9] = [
     "depth.npy",
     "depth.exr",
     "mesh.ply",
@@ -19,6 +19,7 @@ pub const OUTPUT_FILES: [&str; 8] = [
     "weights_vertical.png",
     "normals.png",
     "depth.png",
+    "mesh.png",
     "report.json",
 ];
 /// Written with `--obj`.
@@ -54,6 +55,7 @@ impl Outputs {
             depth_npy: s.path("depth.npy")?,
             depth_exr: s.path("depth.exr")?,
             depth_png: s.path("depth.png")?,
+            mesh_png: s.path("mesh.png")?,
             ply: s.path("mesh.ply")?,
             obj: obj.then(|| s.path(OBJ_FILE)).transpose()?,
             glb: gltf.then(|| s.path(GLB_FILE)).transpose()?,
@@ -84,6 +86,7 @@ pub struct Files {
     depth_npy: PathBuf,
     depth_exr: PathBuf,
     depth_png: PathBuf,
+    mesh_png: PathBuf,
     ply: PathBuf,
     obj: Option<PathBuf>,
     glb: Option<PathBuf>,
@@ -100,7 +103,8 @@ impl Files {
             || -> Result<()> {
                 relief_io::write_npy_f32(&self.depth_npy, depth)?;
                 relief_io::write_depth_exr(&self.depth_exr, depth)?;
-                relief_io::write_depth_png(&self.depth_png, depth)?;
+                let unit = depth_unit(&inputs.projection);
+                relief_io::write_rgb_png(&self.depth_png, &relief_viz::depth_picture(depth, unit))?;
                 Ok(())
             },
             || -> Result<()> {
@@ -132,5 +136,35 @@ impl Files {
             relief_io::write_glb(p, mesh)?;
         }
         Ok(())
+    }
+
+    /// Writes `mesh.png`: the mesh Lambert-shaded, lit from the camera, in
+    /// the camera's `width x height` view and turned 45° about the vertical
+    /// axis through its centroid (relief_viz::shaded_views), side by side.
+    pub fn write_mesh_picture(
+        &self,
+        mesh: &TriMesh,
+        projection: &Projection,
+        (width, height): (usize, usize),
+    ) -> Result<()> {
+        let picture = relief_viz::shaded_views(
+            mesh,
+            projection,
+            width,
+            height,
+            &relief_viz::ShadedViewsParams::default(),
+        )?;
+        relief_io::write_rgb_png(&self.mesh_png, &picture)?;
+        Ok(())
+    }
+}
+
+/// The unit on the depth picture's colour bar: `px` for an orthographic
+/// projection of pixel size 1 (depth in pixel spacings), else none (the
+/// length unit of the input, which bini does not know).
+pub fn depth_unit(projection: &Projection) -> &'static str {
+    match projection {
+        Projection::Orthographic { pixel_size } if *pixel_size == 1.0 => "px",
+        _ => "",
     }
 }

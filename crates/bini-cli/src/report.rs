@@ -90,7 +90,7 @@ fn depth_json(s: &DepthErrorStats, alignment: &str, made_bini: Option<f64>) -> V
 
 /// Normal and depth errors: the report's `metrics`.
 pub fn metrics(inputs: &Inputs, out: &BiniOutput) -> Value {
-    let surface = relief_metrics::surface_normals(&out.depth, &inputs.projection);
+    let surface = relief_normals::surface_normals(&out.depth, &inputs.projection);
     let mut metrics = serde_json::Map::new();
     if let Some(s) = relief_metrics::angular_error(&surface, &inputs.normals, &out.domain) {
         metrics.insert("surface_vs_input_normals".into(), angular_json(&s));
@@ -126,6 +126,7 @@ pub fn set_seconds(
     out: &BiniOutput,
     read: f64,
     mesh: f64,
+    render: f64,
     metrics: f64,
     write: f64,
     total: f64,
@@ -140,6 +141,7 @@ pub fn set_seconds(
         "solve": t.solve,
         "weights": t.weights,
         "mesh": mesh,
+        "render": render,
         "metrics": metrics,
         "write": write,
     });

@@ -12,7 +12,7 @@ use common::{bini, bini_ok, describe, finite_range, read_depth, sample, stdout_j
 use relief_geom::{dot3, NormalFrame};
 
 /// The files every run writes (outputs.rs of the CLI), plus `mesh.obj` with `--obj`.
-const CONTRACT: [&str; 9] = [
+const CONTRACT: [&str; 10] = [
     "depth.npy",
     "depth.exr",
     "mesh.ply",
@@ -21,6 +21,7 @@ const CONTRACT: [&str; 9] = [
     "weights_vertical.png",
     "normals.png",
     "depth.png",
+    "mesh.png",
     "report.json",
 ];
 
@@ -139,11 +140,70 @@ fn sample_outputs_follow_the_contract() {
     );
     let mean_deg = f64_at(&report, "/metrics/surface_vs_input_normals/mean_deg");
     assert!((0.0..1.0).contains(&mean_deg), "normal MAE {mean_deg} deg");
+    let render = f64_at(&report, "/seconds/render");
+    assert!(render > 0.0 && render < total, "seconds.render {render}");
+    pictures_are_as_documented(&out, &mask);
 
     // A later run without --obj and --gltf removes their stale files.
     bini_ok(with(sample_args(&out), &["-q"]));
     assert!(!out.join("mesh.obj").exists() && !out.join("mesh.glb").exists());
     assert!(out.join("mesh.ply").is_file());
+}
+
+/// depth.png is the depth picture with its colour bar (relief_viz's layout,
+/// the map at the top-left below the margin, NaN black; redrawn here from
+/// the float32 depth.npy, so colours may differ by a rounding step); mesh.png holds the
+/// camera view and the turned view side by side, shaded where the mesh is.
+fn pictures_are_as_documented(out: &Path, mask: &relief_geom::Mask) {
+    let (w, h) = mask.size();
+    let depth = read_depth(&out.join("depth.npy"));
+    let expected = relief_viz::depth_picture(&depth, "");
+    let png = image::open(out.join("depth.png")).unwrap().to_rgb8();
+    assert_eq!(
+        (png.width() as usize, png.height() as usize),
+        expected.size()
+    );
+    let layout = relief_viz::bar_layout(w, h, &relief_viz::depth_scale(&depth), "");
+    assert_eq!(expected.size(), (layout.width, layout.height));
+    assert!(layout.width > w + 10 && layout.height > h);
+    for (c, r) in [(0, 0), (w / 2, h / 2), (w - 1, h - 1)] {
+        let px = png.get_pixel(c as u32, (layout.margin + r) as u32).0;
+        let want = expected.at(c, layout.margin + r);
+        assert!(
+            (0..3).all(|k| px[k].abs_diff(want[k]) <= 2),
+            "depth.png ({c}, {r}): {px:?} vs {want:?}"
+        );
+        if depth.at(c, r).is_nan() {
+            assert_eq!(px, [0, 0, 0]);
+        }
+    }
+
+    let png = image::open(out.join("mesh.png")).unwrap().to_rgb8();
+    assert_eq!(
+        (png.width() as usize, png.height() as usize),
+        (2 * w + relief_viz::GAP_PX, h)
+    );
+    let background = relief_viz::ShadedViewsParams::default().background;
+    let shaded = |x0: usize| {
+        (0..h)
+            .flat_map(|r| (x0..x0 + w).map(move |c| (c, r)))
+            .filter(|&(c, r)| png.get_pixel(c as u32, r as u32).0 != background)
+            .count()
+    };
+    let (first, second) = (shaded(0), shaded(w + relief_viz::GAP_PX));
+    // The camera view covers the mask but for pixels the rasteriser's
+    // top-left rule leaves to no triangle on the mesh's border.
+    let inside = mask.count();
+    assert!(
+        first <= inside && first as f64 > 0.9 * inside as f64,
+        "{first} shaded pixels of {inside}"
+    );
+    assert!(second as f64 > 0.3 * inside as f64, "{second}");
+    // Lit from the camera, the sample's front faces it: bright at the centre.
+    let centre = png.get_pixel(w as u32 / 2, h as u32 / 2).0;
+    if mask.at(w / 2, h / 2) {
+        assert!(centre[0] > 128 && centre[0] == centre[1], "{centre:?}");
+    }
 }
 
 /// depth.npy and depth.exr hold the same float32 values (NaN in the same

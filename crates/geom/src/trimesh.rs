@@ -30,6 +30,23 @@ impl TriMesh {
         let [a, b, c] = self.triangles[t].map(|i| self.positions[i as usize]);
         crate::cross3(crate::sub3(b, a), crate::sub3(c, a))
     }
+
+    /// The mesh with every position mapped through the 4 x 4 matrix `m`
+    /// ([`mat4_apply_point`](crate::mat4_apply_point): homogeneous, divided
+    /// by `w`), triangles kept and normals dropped (a general `m` does not
+    /// carry them; use [`Rigid3::transform_mesh`](crate::Rigid3::transform_mesh)
+    /// for a rigid motion).
+    pub fn mapped(&self, m: &crate::Mat4) -> TriMesh {
+        TriMesh {
+            positions: self
+                .positions
+                .iter()
+                .map(|&p| crate::mat4_apply_point(m, p))
+                .collect(),
+            normals: Vec::new(),
+            triangles: self.triangles.clone(),
+        }
+    }
 }
 
 /// Unit vertex normals: the normalised sum of the face normals
@@ -68,6 +85,29 @@ pub fn area_weighted_normals(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mapped_by_a_scale_and_shift() {
+        let mesh = TriMesh {
+            positions: vec![[0.0, 0.0, 0.0], [1.0, 2.0, 3.0], [-1.0, 0.5, 2.0]],
+            normals: vec![[0.0, 0.0, 1.0]; 3],
+            triangles: vec![[0, 1, 2]],
+        };
+        // x -> 2x + 10, y -> 2y, z -> 2z - 1 (DTU's mm-from-unit kind).
+        let m = [
+            [2.0, 0.0, 0.0, 10.0],
+            [0.0, 2.0, 0.0, 0.0],
+            [0.0, 0.0, 2.0, -1.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        let out = mesh.mapped(&m);
+        assert_eq!(
+            out.positions,
+            vec![[10.0, 0.0, -1.0], [12.0, 4.0, 5.0], [8.0, 1.0, 3.0]]
+        );
+        assert!(out.normals.is_empty());
+        assert_eq!(out.triangles, mesh.triangles);
+    }
 
     #[test]
     fn area_weights() {

@@ -54,7 +54,6 @@ mod dtu_write;
 mod error;
 mod exr;
 mod gltf;
-mod heatmap;
 mod intrinsics;
 mod mask;
 mod mat;
@@ -83,7 +82,6 @@ pub use dtu_write::write_dtu_scan_idr;
 pub use error::IoError;
 pub use exr::{write_depth_exr, write_normals_exr};
 pub use gltf::write_glb;
-pub use heatmap::write_heatmap_png;
 pub use intrinsics::read_intrinsics;
 pub use mask::read_mask;
 pub use mat::{read_mat_array, write_mat_v5, write_mat_v5_vars, MatArray, MatData};
@@ -100,10 +98,8 @@ pub use npy::{
     write_npy_normals_in_frame,
 };
 pub use photo::{read_photo, Photo, PHOTO_EXTENSIONS};
-pub use png::{write_png_gray16, write_png_gray8, write_png_rgb16, write_png_rgb8};
-pub use preview::{
-    turbo, write_depth_png, write_normal_map_png16, write_normals_png, write_weights_png,
-};
+pub use png::{write_png_gray16, write_png_gray8, write_png_rgb16, write_png_rgb8, write_rgb_png};
+pub use preview::{write_normal_map_png16, write_normals_png, write_weights_png};
 pub use prior_normals::{
     read_view_normal_maps, resize_normal_map, MAX_ASPECT_DIFFERENCE, VIEW_NORMAL_EXTENSIONS,
 };

@@ -4,6 +4,7 @@ use std::path::Path;
 
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{DynamicImage, ExtendedColorType, ImageEncoder, ImageError, ImageFormat};
+use relief_geom::Grid;
 
 use crate::atomic::write_atomic;
 use crate::error::{no_panic, read_bytes};
@@ -134,6 +135,13 @@ pub fn write_png_rgb8(path: &Path, width: usize, height: usize, rgb: &[u8]) -> R
     encode(path, rgb, w, h, ExtendedColorType::Rgb8)
 }
 
+/// Writes an 8-bit RGB picture (a grid of `[r, g, b]`, such as relief-viz
+/// draws) as a PNG atomically.
+pub fn write_rgb_png(path: &Path, image: &Grid<[u8; 3]>) -> Result<(), IoError> {
+    let rgb: Vec<u8> = image.as_slice().iter().flatten().copied().collect();
+    write_png_rgb8(path, image.width(), image.height(), &rgb)
+}
+
 /// Writes an 8-bit grayscale PNG atomically; `gray` holds `width * height`
 /// samples, row-major.
 pub fn write_png_gray8(
@@ -183,6 +191,23 @@ mod tests {
         write_png_gray16(&path, 3, 2, &data).unwrap();
         match read_png(&path).unwrap() {
             DynamicImage::ImageLuma16(img) => assert_eq!(img.into_raw(), data.to_vec()),
+            other => panic!("unexpected layout {}", layout_name(&other)),
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn rgb_picture_round_trip() {
+        let dir = temp_dir("png-rgb-grid");
+        let path = dir.join("p.png");
+        let img = Grid::from_fn(3, 2, |c, r| [c as u8, r as u8, 200]);
+        write_rgb_png(&path, &img).unwrap();
+        match read_png(&path).unwrap() {
+            DynamicImage::ImageRgb8(back) => {
+                assert_eq!((back.width(), back.height()), (3, 2));
+                assert_eq!(back.get_pixel(2, 1).0, [2, 1, 200]);
+                assert_eq!(back.get_pixel(0, 0).0, [0, 0, 200]);
+            }
             other => panic!("unexpected layout {}", layout_name(&other)),
         }
         std::fs::remove_dir_all(&dir).unwrap();

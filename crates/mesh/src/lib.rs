@@ -60,7 +60,7 @@ pub use components::{
 pub use edges::{edge_continuity, EdgeContinuity, DEFAULT_MIN_EDGE_WEIGHT};
 pub use error::MeshError;
 pub use grid_mesh::{grid_mesh, GridMeshParams};
-pub use marching_cubes::marching_cubes;
+pub use marching_cubes::{marching_cubes, sphere_by_marching_cubes};
 pub use relief_geom::area_weighted_normals;
 pub use tsdf::{
     ColouredMesh, TsdfInfo, TsdfParams, TsdfVolume, Voxel, BLOCK_SIZE, DEFAULT_DEPTH_MAX,

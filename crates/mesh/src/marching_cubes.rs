@@ -249,6 +249,34 @@ pub fn marching_cubes(
     })
 }
 
+/// A closed sphere mesh of `radius` about the origin: [`marching_cubes`] of
+/// its distance field `|p| - radius` on a `samples`³ grid spanning 1.2 radii
+/// each way (voxel `2.4 radius / (samples - 1)`). Closed, outward, with
+/// unit vertex normals; vertices lie within half a voxel of the sphere.
+///
+/// # Errors
+/// [`MeshError::InvalidParams`] if `radius` is not positive and finite or
+/// `samples < 2`.
+pub fn sphere_by_marching_cubes(radius: f64, samples: usize) -> Result<TriMesh, MeshError> {
+    if !(radius.is_finite() && radius > 0.0) || samples < 2 {
+        return Err(MeshError::InvalidParams(format!(
+            "sphere of radius {radius} on {samples} samples per axis"
+        )));
+    }
+    let h = 2.4 * radius / (samples - 1) as f64;
+    let o = -1.2 * radius;
+    marching_cubes(
+        [samples; 3],
+        [o; 3],
+        h,
+        |i, j, k| {
+            let p = [i, j, k].map(|v| o + h * v as f64);
+            Some(((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - radius) as f32)
+        },
+        0.0,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -283,6 +311,25 @@ mod tests {
         let r = manifold_report(m);
         assert!(r.is_closed() && r.is_manifold() && r.is_oriented(), "{r:?}");
         assert_eq!(r.euler_characteristic(), euler, "{r:?}");
+    }
+
+    #[test]
+    fn marching_cubes_sphere_is_closed_and_on_its_radius() {
+        let (r, n) = (150.0, 48);
+        let m = sphere_by_marching_cubes(r, n).unwrap();
+        assert_closed_oriented(&m, 2);
+        let h = 2.4 * r / (n - 1) as f64;
+        let worst = m
+            .positions
+            .iter()
+            .map(|&p| (norm3(p) - r).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.5 * h, "{worst} vs voxel {h}");
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        assert!((signed_volume(&m) / exact - 1.0).abs() < 0.02);
+        assert!(sphere_by_marching_cubes(1.0, 1).is_err());
+        assert!(sphere_by_marching_cubes(0.0, 8).is_err());
+        assert!(sphere_by_marching_cubes(f64::NAN, 8).is_err());
     }
 
     #[test]

@@ -157,6 +157,41 @@ pub fn depth_error(
     })
 }
 
+/// The per-pixel error behind `stats` (from [`depth_error`] on the same
+/// maps, groups and alignment): `|aligned - gt|`, each pixel's estimate
+/// aligned by its group's offset or scale; NaN where the pixel has no group,
+/// its group is not in `stats`, or either depth is not finite.
+///
+/// # Panics
+/// If the three grids are not of one size.
+pub fn depth_error_map(
+    est: &DepthMap,
+    gt: &DepthMap,
+    groups: &Grid<Option<u32>>,
+    alignment: Alignment,
+    stats: &DepthErrorStats,
+) -> Grid<f64> {
+    assert_eq!(est.size(), gt.size(), "depth maps differ in size");
+    assert_eq!(
+        est.size(),
+        groups.size(),
+        "group map differs in size from the depth maps"
+    );
+    Grid::from_fn(est.width(), est.height(), |c, r| {
+        let (e, g) = (est.at(c, r), gt.at(c, r));
+        let Some(label) = groups.at(c, r) else {
+            return f64::NAN;
+        };
+        let Some(group) = stats.groups.iter().find(|gr| gr.label == label) else {
+            return f64::NAN;
+        };
+        if !(e.is_finite() && g.is_finite()) {
+            return f64::NAN;
+        }
+        (apply(alignment, group.offset_or_scale, e) - g).abs()
+    })
+}
+
 /// The mean absolute depth error exactly as BiNI's evaluation computes it
 /// (Cao et al., ECCV 2022, DiLiGenT protocol): over the pixels finite in both
 /// maps, one global scale `s = nanmedian(gt / est)`, then
@@ -238,6 +273,49 @@ mod tests {
 
     fn gt() -> DepthMap {
         DepthMap::from_fn(6, 5, |c, r| 2.0 + 0.1 * c as f64 + 0.05 * (r * r) as f64)
+    }
+
+    #[test]
+    fn error_map_is_the_aligned_difference_behind_the_stats() {
+        let g = gt();
+        // Two groups: left half scaled by 2, right half by 3, one pixel off.
+        let groups = Grid::from_fn(6, 5, |c, r| match (c, r) {
+            (0, 0) => None,
+            (c, _) if c < 3 => Some(0),
+            _ => Some(1),
+        });
+        let mut est = Grid::from_fn(6, 5, |c, r| g.at(c, r) / if c < 3 { 2.0 } else { 3.0 });
+        est.set(4, 2, est.at(4, 2) + 0.1);
+        est.set(1, 1, f64::NAN);
+        for alignment in [Alignment::Scale, Alignment::Offset] {
+            let s = depth_error(&est, &g, &groups, alignment).unwrap();
+            let map = depth_error_map(&est, &g, &groups, alignment, &s);
+            assert!(map.at(0, 0).is_nan() && map.at(1, 1).is_nan());
+            let finite: Vec<f64> = map
+                .as_slice()
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .collect();
+            assert_eq!(finite.len(), s.count);
+            let made = finite.iter().sum::<f64>() / finite.len() as f64;
+            let rmse = (finite.iter().map(|v| v * v).sum::<f64>() / finite.len() as f64).sqrt();
+            assert!((made - s.made).abs() < 1e-12, "{made} vs {}", s.made);
+            assert!((rmse - s.rmse).abs() < 1e-12);
+        }
+        // With the scale alignment, the medians recover 2 and 3: zero error
+        // except at the pixel moved, whose error is 3 * 0.1.
+        let s = depth_error(&est, &g, &groups, Alignment::Scale).unwrap();
+        let map = depth_error_map(&est, &g, &groups, Alignment::Scale, &s);
+        assert!((map.at(4, 2) - 0.3).abs() < 1e-12, "{}", map.at(4, 2));
+        assert!(map.at(5, 4).abs() < 1e-12 && map.at(2, 3).abs() < 1e-12);
+        // A group missing from the stats draws NaN.
+        let only_left = DepthErrorStats {
+            groups: s.groups[..1].to_vec(),
+            ..s.clone()
+        };
+        let map = depth_error_map(&est, &g, &groups, Alignment::Scale, &only_left);
+        assert!(map.at(5, 4).is_nan() && map.at(2, 3).abs() < 1e-12);
     }
 
     #[test]

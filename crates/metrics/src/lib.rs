@@ -44,15 +44,6 @@
 //! - `n_rmse`: `sqrt(mean |a_unit - b_unit|²)`, the RMSE of the unit vectors
 //!   (StableNormal / DiLiGenT-style N-RMSE).
 //!
-//! **Normals of a depth map** ([`surface_normals`]): `P = unproject(col, row,
-//! depth)`; tangents by central differences where both neighbours are finite
-//! and the two one-sided chords turn by at most 30°, else by the one-sided
-//! chord nearer perpendicular to the line of sight (so no difference spans a
-//! depth jump), one-sided where one neighbour is finite; normal
-//! `normalise(t_row x t_col)` facing the camera. This is
-//! `relief_normals::normals_from_depth` with its slant test off, so every
-//! pixel with a finite neighbour on each axis is scored.
-//!
 //! **Depth errors** ([`depth_error`]), per group of pixels (e.g. connected
 //! components or smooth pieces, which integration recovers only up to their
 //! own offset or scale), over pixels finite in both maps:
@@ -100,7 +91,6 @@ mod chamfer;
 mod cull;
 mod depth;
 mod dtu;
-mod normals;
 mod sampling;
 mod stats;
 mod thin;
@@ -109,13 +99,13 @@ pub use angular::{angular_error, angular_error_map, AngularErrorStats, ANGLE_THR
 pub use chamfer::{chamfer, ChamferScores, DistanceLimit, PointIndex};
 pub use cull::{cull_mesh_by_masks, dilate_mask_disk, DTU_MASK_DILATION_PX};
 pub use depth::{
-    bini_made, depth_error, relative_rmse_ls, Alignment, DepthErrorStats, GroupAlignment,
+    bini_made, depth_error, depth_error_map, relative_rmse_ls, Alignment, DepthErrorStats,
+    GroupAlignment,
 };
 pub use dtu::{
     dtu_evaluate, DtuParams, DtuScores, DtuTimings, DEFAULT_DTU_FSCORE_THRESHOLD_MM,
     DTU_MAX_DIST_MM, DTU_PATCH_MM, DTU_SAMPLE_SPACING_MM,
 };
-pub use normals::surface_normals;
 pub use sampling::{sample_mesh_spacing, sample_mesh_uniform};
 pub use stats::{nanmean, nanmedian};
 pub use thin::thin_points;

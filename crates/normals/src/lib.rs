@@ -4,7 +4,9 @@
 //!   and a robust variant that discards shadows and highlights;
 //! - [`normals_from_depth`] ([`DepthNormalsParams`]): normals of a depth map
 //!   from differences of its unprojected points, one-sided next to depth
-//!   jumps so that no difference crosses one;
+//!   jumps so that no difference crosses one; [`surface_normals`] is it with
+//!   the slant test off, the normals a depth map is scored by (every pixel
+//!   with a finite neighbour on each axis gets one);
 //! - [`normals_from_points`] ([`PointNormalsParams`], giving
 //!   [`PointNormals`]): PCA normals of a point cloud from each point's k
 //!   nearest neighbours, oriented toward a viewpoint, with the surface
@@ -58,6 +60,7 @@ mod estimator;
 mod from_depth;
 mod from_points;
 mod photometric;
+mod surface;
 
 pub use estimator::{
     check_size, masked, FromDepth, NormalEstimator, PhotometricStereo, Precomputed, ViewInput,
@@ -70,6 +73,7 @@ pub use from_points::{
     PointNormalsParams, DEFAULT_K, DEGENERATE_EIGENVALUE_RATIO,
 };
 pub use photometric::{photometric_stereo, LightSet, PsOutput, PsParams};
+pub use surface::surface_normals;
 
 /// Why an estimator cannot run.
 #[derive(Debug, thiserror::Error, PartialEq)]

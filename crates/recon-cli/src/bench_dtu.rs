@@ -10,12 +10,12 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::Args;
 use relief_geom::{TriMesh, VoxelMask};
-use relief_mesh::{TsdfParams, TsdfVolume};
+use relief_mesh::{sphere_by_marching_cubes, TsdfParams, TsdfVolume};
 use relief_metrics::DtuParams;
 use relief_synth::{render_dtu_scene, DtuSceneParams};
 
 use crate::eval_dtu::evaluate;
-use crate::synth_dtu::{eval_files, sphere_mesh};
+use crate::synth_dtu::eval_files;
 
 /// Reference timings on this machine kind, from the project's issue on DTU
 /// evaluation: the Python DTU script that 2DGS and NeuS use, and Open3D 0.18.
@@ -55,7 +55,7 @@ impl BenchDtuArgs {
         );
         let mesh = match &self.mesh {
             Some(p) => relief_io::read_obj(p)?,
-            None => sphere_mesh(1.0, 48)?,
+            None => sphere_by_marching_cubes(1.0, 48)?,
         };
         let t = Instant::now();
         let scene = render_dtu_scene(
@@ -126,7 +126,7 @@ impl BenchDtuArgs {
 fn at_scale(vertices: usize, gt_points: usize) -> Result<()> {
     let r = 150.0;
     // Vertices grow with the square of the grid size: scale a small trial.
-    let sphere = |n: usize| sphere_mesh(r, n);
+    let sphere = |n: usize| sphere_by_marching_cubes(r, n);
     let trial = 64;
     let v0 = sphere(trial)?.vertex_count().max(1);
     let n = ((trial as f64) * (vertices as f64 / v0 as f64).sqrt()).round() as usize;

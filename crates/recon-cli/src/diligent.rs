@@ -10,7 +10,7 @@
 //! - **MAE**: mean angle between `n` and `n_gt`, degrees (DiLiGenT's
 //!   benchmark metric, Shi et al. 2016/2019);
 //! - the same two for the normals of the integrated surface (the depth map's
-//!   own normals, [`relief_metrics::surface_normals`]);
+//!   own normals, [`relief_normals::surface_normals`]);
 //! - **D-RMSE**: depth RMSE after one global scale `s = median(gt / est)`
 //!   (perspective depth from normals is known up to scale), in metres — the
 //!   GT depth is in millimetres as DiLiGenT/BiNI ship it;
@@ -278,7 +278,8 @@ fn run_one(
     relief_io::write_normals_png(&staging.path("normals.png")?, &r.normals, mask)?;
     if let Some(gt) = &object.normals_gt {
         let err = relief_metrics::angular_error_map(&r.normals, gt, mask);
-        relief_io::write_heatmap_png(&staging.path("error.png")?, &[err], "°", None)?;
+        let picture = relief_viz::heatmap(&[err], &[], "°", None)?;
+        relief_io::write_rgb_png(&staging.path("error.png")?, &picture.image)?;
     }
     relief_io::write_npy_f32(&staging.path("depth.npy")?, &r.integrated.depth)?;
     relief_io::write_ply(&staging.path("mesh.ply")?, &r.mesh)?;
@@ -370,7 +371,7 @@ fn estimate_and_integrate(
     let integrated =
         relief_bini::integrate(&normals, &object.mask, &projection, &BiniParams::default())?;
     let integrate_seconds = t.elapsed().as_secs_f64();
-    let surface = relief_metrics::surface_normals(&integrated.depth, &projection);
+    let surface = relief_normals::surface_normals(&integrated.depth, &projection);
     let mesh = relief_mesh::grid_mesh(
         &integrated.depth,
         &projection,

@@ -554,7 +554,7 @@ impl DtuArgs {
         let t_mesh = Instant::now();
         let fused = fuse_views(&mut trainer, &loaded.scan)?;
         let mesh_seconds = t_mesh.elapsed().as_secs_f64();
-        let mesh_mm = crate::eval_dtu::transform(&fused.mesh_unit, &loaded.scan.mm_from_unit());
+        let mesh_mm = fused.mesh_unit.mapped(&loaded.scan.mm_from_unit());
         relief_io::write_ply(&self.output.join("mesh.ply"), &mesh_mm)?;
         relief_io::write_splat_ply(
             &self.output.join("point_cloud.ply"),

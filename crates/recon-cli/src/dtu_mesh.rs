@@ -105,7 +105,10 @@ pub fn write_renders(
             &valid,
         )?;
         let depth = fusable_depth(&frame, scan.masks.get(i));
-        relief_io::write_depth_png(&dir.join(format!("view_{i:03}_depth.png")), &depth)?;
+        relief_io::write_rgb_png(
+            &dir.join(format!("view_{i:03}_depth.png")),
+            &relief_viz::depth_picture(&depth, ""),
+        )?;
     }
     Ok(())
 }

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use relief_geom::{mat4_apply_point, mat4_inverse, Camera, Mask, Mat4, TriMesh};
+use relief_geom::{mat4_inverse, Camera, Mask, Mat4, TriMesh};
 use relief_io::{DtuReadOptions, DtuScan};
 use relief_metrics::{DistanceLimit, DtuParams, DtuScores};
 use serde_json::json;
@@ -100,19 +100,6 @@ pub fn read_scan_geometry(dir: &Path, n: u32) -> Result<(PathBuf, DtuScan)> {
     Ok((folder, scan))
 }
 
-/// `mesh`'s positions mapped through `m` (normals dropped).
-pub fn transform(mesh: &TriMesh, m: &Mat4) -> TriMesh {
-    TriMesh {
-        positions: mesh
-            .positions
-            .iter()
-            .map(|&p| mat4_apply_point(m, p))
-            .collect(),
-        normals: Vec::new(),
-        triangles: mesh.triangles.clone(),
-    }
-}
-
 /// Culls `mesh_unit` by the masks of the unit-frame `cameras`, turns it to
 /// millimetres by `mm_from_unit` and scores it with the DTU protocol;
 /// returns the scores and the vertices left after culling.
@@ -127,7 +114,7 @@ pub fn evaluate(
     let culled =
         relief_metrics::cull_mesh_by_masks(mesh_unit, cameras, masks, params.mask_dilation_px)?;
     let kept = culled.vertex_count();
-    let mesh_mm = transform(&culled, mm_from_unit);
+    let mesh_mm = culled.mapped(mm_from_unit);
     let scores =
         relief_metrics::dtu_evaluate(&mesh_mm, &eval.points, &eval.observable, eval.plane, params)?;
     Ok((scores, kept))
@@ -165,7 +152,7 @@ impl EvalDtuArgs {
             MeshFrame::Mm => {
                 let unit_from_mm = mat4_inverse(&scan.mm_from_unit())
                     .context("the scan's scale matrix is not invertible")?;
-                transform(&mesh, &unit_from_mm)
+                mesh.mapped(&unit_from_mm)
             }
         };
         let params = DtuParams {

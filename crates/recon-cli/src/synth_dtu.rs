@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use relief_geom::{Mask, NormalFrame, TriMesh};
+use relief_geom::{Mask, NormalFrame};
 use relief_io::{DtuEvalFiles, DtuScan};
 use relief_synth::{
     degrade_normals, render_dtu_scene, DtuScene, DtuSceneParams, NormalDegradation,
@@ -60,23 +60,6 @@ pub struct SynthDtuArgs {
     /// Replace a scan or evaluation files that already exist in the output folder.
     #[arg(long)]
     pub force: bool,
-}
-
-/// A closed sphere mesh of `radius` around the origin: marching cubes of its
-/// distance field on an `n`³ grid spanning 1.2 radii each way.
-pub fn sphere_mesh(radius: f64, n: usize) -> Result<TriMesh> {
-    let h = 2.4 * radius / (n - 1) as f64;
-    let o = -1.2 * radius;
-    Ok(relief_mesh::marching_cubes(
-        [n; 3],
-        [o; 3],
-        h,
-        |i, j, k| {
-            let p = [i, j, k].map(|v| o + h * v as f64);
-            Some(((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - radius) as f32)
-        },
-        0.0,
-    )?)
 }
 
 /// The DTU-equivalent evaluation files of `scene`: its GT points (object
@@ -136,7 +119,7 @@ impl SynthDtuArgs {
         }
         let mesh = match &self.mesh {
             Some(p) => relief_io::read_obj(p)?,
-            None => sphere_mesh(1.0, 48)?,
+            None => relief_mesh::sphere_by_marching_cubes(1.0, 48)?,
         };
         let params = DtuSceneParams {
             width: self.width,

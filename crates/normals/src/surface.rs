@@ -1,8 +1,10 @@
-//! Normals of a depth map by finite differences that do not cross depth
-//! jumps: [`relief_normals::normals_from_depth`] with the slant test off.
+//! The normals a surface is scored by: [`normals_from_depth`] with the
+//! slant test off, so that every pixel with a finite neighbour on each axis
+//! gets one (relief-metrics' callers score a depth map's normals with it).
 
 use relief_geom::{DepthMap, NormalMap, Projection};
-use relief_normals::{normals_from_depth, DepthNormalsParams, DEFAULT_MAX_TURN_DEG};
+
+use crate::from_depth::{normals_from_depth, DepthNormalsParams, DEFAULT_MAX_TURN_DEG};
 
 /// The rule of [`surface_normals`]: no chord is dropped for its slant (a
 /// pixel gets a normal wherever each axis has a finite neighbour, so scores
@@ -41,8 +43,25 @@ pub fn surface_normals(depth: &DepthMap, projection: &Projection) -> NormalMap {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::angular_error;
-    use relief_geom::{norm3, normalize3, sub3, Grid, Intrinsics, Mask};
+    use relief_geom::{dot3, norm3, normalize3, sub3, Grid, Intrinsics, Mask};
+
+    /// The angles (degrees) between `a` and `b` over `mask`, sorted; every
+    /// masked pixel of `a` must be finite.
+    fn angles_deg(a: &NormalMap, b: &NormalMap, mask: &Mask) -> Vec<f64> {
+        let mut v: Vec<f64> = (0..a.len())
+            .filter(|&i| mask.as_slice()[i])
+            .map(|i| {
+                let (x, y) = (a.as_slice()[i], b.as_slice()[i]);
+                assert!(x[0].is_finite(), "pixel {i} has no normal");
+                dot3(normalize3(x), normalize3(y))
+                    .clamp(-1.0, 1.0)
+                    .acos()
+                    .to_degrees()
+            })
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v
+    }
 
     fn projections() -> [Projection; 2] {
         [
@@ -147,12 +166,15 @@ mod tests {
         let p = Projection::default();
         let est = surface_normals(&depth, &p);
         let mask = depth.map(|d| d.is_finite());
-        let s = angular_error(&est, &truth, &mask).unwrap();
-        assert!(s.mean_deg < 0.5 && s.median_deg < 0.2, "{s:?}");
+        let a = angles_deg(&est, &truth, &mask);
+        let mean = a.iter().sum::<f64>() / a.len() as f64;
+        let median = a[a.len() / 2];
+        assert!(mean < 0.5 && median < 0.2, "mean {mean} median {median}");
         let inner = Mask::from_fn(64, 64, |col, row| {
             (col as f64 - c).hypot(row as f64 - c) < 0.7 * r
         });
-        let s = angular_error(&est, &truth, &inner).unwrap();
-        assert!(s.rmse_deg < 0.1, "{s:?}");
+        let a = angles_deg(&est, &truth, &inner);
+        let rmse = (a.iter().map(|v| v * v).sum::<f64>() / a.len() as f64).sqrt();
+        assert!(rmse < 0.1, "rmse {rmse}");
     }
 }
