@@ -2,8 +2,9 @@
 //!
 //! A facade over the workspace's library crates: [`geom`] (core types),
 //! [`io`] (files), [`synth`] (analytic surfaces), [`metrics`] (scores),
-//! [`bini`] (bilateral normal integration), [`mesh`] (meshes from depth) and
-//! [`normals`] (normal estimators: photometric stereo).
+//! [`bini`] (bilateral normal integration), [`mesh`] (meshes from depth),
+//! [`normals`] (normal estimators: photometric stereo) and [`viz`]
+//! (pictures: colour bars, heat maps, shaded mesh views).
 //!
 //! ```
 //! use relief::{bini, metrics, synth};
@@ -23,3 +24,4 @@ pub use relief_mesh as mesh;
 pub use relief_metrics as metrics;
 pub use relief_normals as normals;
 pub use relief_synth as synth;
+pub use relief_viz as viz;

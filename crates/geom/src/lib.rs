@@ -26,6 +26,7 @@ mod camera;
 mod frame;
 mod grid;
 mod projection_matrix;
+mod resample;
 mod rigid;
 mod rng;
 mod trimesh;
@@ -36,8 +37,11 @@ pub use frame::NormalFrame;
 pub use grid::{Grid, Mask};
 pub use projection_matrix::{
     compose_projection, decompose_projection, mat34_mul_mat4, mat34_to_mat4, mat4_apply_point,
-    mat4_inverse, mat4_mul, mat4_top_rows, project_with, Mat34, Mat4, IDENTITY_MAT4,
-    MAX_SKEW_RATIO,
+    mat4_inverse, mat4_mul, mat4_top_rows, project_with, world_projection_mat, Mat34, Mat4,
+    IDENTITY_MAT4, MAX_SKEW_RATIO,
+};
+pub use resample::{
+    box_downscale_normals, box_downscale_rgb, majority_downscale, resize_normal_map, unit_or_nan,
 };
 pub use rigid::{
     mat3_apply, mat3_det, mat3_mul, mat3_transpose, rotation_about, Camera, Mat3, Rigid3,

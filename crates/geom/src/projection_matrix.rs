@@ -240,6 +240,18 @@ pub fn decompose_projection(p: &Mat34) -> Result<(Intrinsics, Rigid3), GeomError
     Ok((intrinsics, camera_from_world.inverse()))
 }
 
+/// The 4 x 4 projection matrix (last row `(0, 0, 0, 1)`) of `camera`, posed
+/// in a unit frame, for points of a world frame with `x_world =
+/// world_from_unit · x_unit`: `P = K [R | t]_unit · world_from_unit⁻¹`, so
+/// that a world point projects as its unit-frame preimage does. IDR and NeuS
+/// store it as `world_mat_i` (DTU: the unit sphere and millimetres). `None`
+/// if `world_from_unit` is not invertible.
+pub fn world_projection_mat(camera: &crate::Camera, world_from_unit: &Mat4) -> Option<Mat4> {
+    let unit_from_world = mat4_inverse(world_from_unit)?;
+    let p_unit = compose_projection(&camera.intrinsics, &camera.world_from_camera);
+    Some(mat34_to_mat4(&mat34_mul_mat4(&p_unit, &unit_from_world)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -377,6 +389,64 @@ mod tests {
         let mut nan = p;
         nan[1][3] = f64::NAN;
         assert!(decompose_projection(&nan).is_err());
+    }
+
+    #[test]
+    fn world_projection_projects_world_points_as_their_unit_preimages() {
+        let mut s = Stream(SplitMix64::new(19));
+        let mut seen = 0;
+        for _ in 0..20 {
+            let (k, pose) = random_camera(&mut s);
+            // Unit frame -> millimetres: scale 300, shift (10, -20, 500).
+            let scale = 300.0;
+            let world_from_unit = [
+                [scale, 0.0, 0.0, 10.0],
+                [0.0, scale, 0.0, -20.0],
+                [0.0, 0.0, scale, 500.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ];
+            // The camera in the unit frame.
+            let unit_pose = Rigid3 {
+                rotation: pose.rotation,
+                translation: [0, 1, 2]
+                    .map(|a| (pose.translation[a] - world_from_unit[a][3]) / scale),
+            };
+            let cam = Camera {
+                intrinsics: k,
+                world_from_camera: unit_pose,
+                width: 64,
+                height: 48,
+            };
+            let p = world_projection_mat(&cam, &world_from_unit).unwrap();
+            assert_eq!(p[3], [0.0, 0.0, 0.0, 1.0]);
+            let p34 = mat4_top_rows(&p);
+            for _ in 0..10 {
+                let x_unit = [0, 1, 2].map(|_| s.range(-0.5, 0.5));
+                let x_world = mat4_apply_point(&world_from_unit, x_unit);
+                match (project_with(&p34, x_world), cam.project(x_unit)) {
+                    (Some(a), Some((b, _))) => {
+                        let tol = 1e-9 * (1.0 + b[0].abs() + b[1].abs());
+                        assert!(
+                            (a[0] - b[0]).abs() < tol && (a[1] - b[1]).abs() < tol,
+                            "{a:?} {b:?}"
+                        );
+                        seen += 1;
+                    }
+                    (None, None) => {}
+                    (a, b) => panic!("in front for one only: {a:?} {b:?}"),
+                }
+            }
+        }
+        assert!(seen > 20, "{seen} points in front");
+        let singular = [[0.0; 4]; 4];
+        let (k, pose) = random_camera(&mut s);
+        let cam = Camera {
+            intrinsics: k,
+            world_from_camera: pose,
+            width: 1,
+            height: 1,
+        };
+        assert!(world_projection_mat(&cam, &singular).is_none());
     }
 
     #[test]

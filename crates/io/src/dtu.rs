@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use image::DynamicImage;
 use rayon::prelude::*;
 use relief_geom::{
-    compose_projection, decompose_projection, mat34_mul_mat4, mat34_to_mat4, mat4_inverse,
-    mat4_top_rows, Camera, Grid, Mask, Mat4,
+    box_downscale_rgb, decompose_projection, majority_downscale, mat34_mul_mat4, mat34_to_mat4,
+    mat4_top_rows, world_projection_mat, Camera, Grid, Mask, Mat4,
 };
 
 use crate::error::{file_name, folder_name, read_bytes};
@@ -81,7 +81,8 @@ pub struct DtuScan {
 
 impl DtuScan {
     /// A scan with cameras in the unit-sphere frame and one scale matrix
-    /// `mm_from_unit`, with `world_mats` derived by [`dtu_world_mat`] (ready
+    /// `mm_from_unit`, with `world_mats` derived by
+    /// [`world_projection_mat`](relief_geom::world_projection_mat) (ready
     /// for [`write_dtu_scan_idr`](crate::write_dtu_scan_idr)); `image_paths`
     /// is empty, `downscale` 1. `None` if `mm_from_unit` is not invertible.
     pub fn from_unit_cameras(
@@ -93,7 +94,7 @@ impl DtuScan {
     ) -> Option<DtuScan> {
         let world_mats = cameras
             .iter()
-            .map(|c| dtu_world_mat(c, &mm_from_unit))
+            .map(|c| world_projection_mat(c, &mm_from_unit))
             .collect::<Option<Vec<_>>>()?;
         Some(DtuScan {
             name: name.to_string(),
@@ -116,17 +117,6 @@ impl DtuScan {
     pub fn mm_from_unit(&self) -> Mat4 {
         self.scale_mats[0]
     }
-}
-
-/// IDR's `world_mat` of a unit-frame camera: `P_world = K [R | t]_unit ·
-/// mm_from_unit⁻¹`, because a millimetre point projects as its unit-frame
-/// preimage does, `P_world x_mm = P_unit mm_from_unit⁻¹ x_mm`; as a 4 x 4
-/// matrix with last row `(0, 0, 0, 1)`. `None` if `mm_from_unit` is not
-/// invertible.
-pub fn dtu_world_mat(unit_camera: &Camera, mm_from_unit: &Mat4) -> Option<Mat4> {
-    let unit_from_mm = mat4_inverse(mm_from_unit)?;
-    let p_unit = compose_projection(&unit_camera.intrinsics, &unit_camera.world_from_camera);
-    Some(mat34_to_mat4(&mat34_mul_mat4(&p_unit, &unit_from_mm)))
 }
 
 /// How [`read_dtu_scan`] reads a scan.
@@ -249,7 +239,14 @@ pub(crate) fn read_scan_images(
             if load_images {
                 let img = read_image8(p)?;
                 let size = img.size();
-                Ok((size, Some(if f > 1 { box_downscale(&img, f) } else { img })))
+                Ok((
+                    size,
+                    Some(if f > 1 {
+                        box_downscale_rgb(&img, f)
+                    } else {
+                        img
+                    }),
+                ))
             } else {
                 Ok((png_size(p)?, None))
             }
@@ -289,32 +286,6 @@ pub(crate) fn png_size(path: &Path) -> Result<(usize, usize), IoError> {
             path: path.to_path_buf(),
         })?;
     Ok((w as usize, h as usize))
-}
-
-pub(crate) fn box_downscale(img: &Grid<[f64; 3]>, f: usize) -> Grid<[f64; 3]> {
-    let n = (f * f) as f64;
-    Grid::from_fn(img.width() / f, img.height() / f, |c, r| {
-        let mut sum = [0.0; 3];
-        for y in f * r..f * r + f {
-            for x in f * c..f * c + f {
-                let v = img.at(x, y);
-                for k in 0..3 {
-                    sum[k] += v[k];
-                }
-            }
-        }
-        sum.map(|s| s / n)
-    })
-}
-
-fn majority_downscale(mask: &Mask, f: usize) -> Mask {
-    Grid::from_fn(mask.width() / f, mask.height() / f, |c, r| {
-        let inside = (f * r..f * r + f)
-            .flat_map(|y| (f * c..f * c + f).map(move |x| (x, y)))
-            .filter(|&(x, y)| mask.at(x, y))
-            .count();
-        2 * inside > f * f
-    })
 }
 
 /// `world_mat_i` and `scale_mat_i` for `i` in `0..n`.

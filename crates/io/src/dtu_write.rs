@@ -4,11 +4,9 @@
 use std::path::Path;
 
 use rayon::prelude::*;
-use relief_geom::{mat4_inverse, Mat4};
+use relief_geom::{mat4_inverse, world_projection_mat, Mat4};
 
-use crate::dtu::{
-    dtu_world_mat, list_pngs, size_text, DtuScan, CAMERA_FILES, IMAGE_DIRS, MASK_DIR,
-};
+use crate::dtu::{list_pngs, size_text, DtuScan, CAMERA_FILES, IMAGE_DIRS, MASK_DIR};
 use crate::error::file_name;
 use crate::npy::write_npz_f64;
 use crate::png::write_png_rgb8;
@@ -87,7 +85,8 @@ fn check_no_strays(dir: &Path, names: &[String]) -> Result<(), IoError> {
 /// `world_mat_i` and `scale_mat_i`.
 ///
 /// The cameras (unit-sphere frame) and the scale matrix are the source of
-/// truth: `world_mat_i` is recomputed by [`dtu_world_mat`], so
+/// truth: `world_mat_i` is recomputed by
+/// [`world_projection_mat`](relief_geom::world_projection_mat), so
 /// `scan.world_mats`, `image_paths`, `name` and `downscale` are not used.
 /// Errors before anything is written: no views or more than 1000, counts or
 /// sizes that disagree with the cameras (masks: unless there are none),
@@ -138,7 +137,7 @@ pub fn write_dtu_scan_idr(dir: &Path, scan: &DtuScan) -> Result<(), IoError> {
     let mm_from_unit = scan.scale_mats[0];
     let mut arrays = Vec::with_capacity(2 * n);
     for (i, cam) in scan.cameras.iter().enumerate() {
-        let world = dtu_world_mat(cam, &mm_from_unit).expect("checked invertible");
+        let world = world_projection_mat(cam, &mm_from_unit).expect("checked invertible");
         let flat = |m: &Mat4| m.iter().flatten().copied().collect::<Vec<f64>>();
         arrays.push((format!("world_mat_{i}"), vec![4, 4], flat(&world)));
         arrays.push((format!("scale_mat_{i}"), vec![4, 4], flat(&mm_from_unit)));

@@ -18,7 +18,8 @@
 //! observability mask, ground plane). MonoSDF's DTU layout
 //! ([`read_monosdf_scan`], [`is_monosdf_scan`]: square crops with
 //! monocular normal predictions), per-view predicted normal maps
-//! ([`read_view_normal_maps`], [`resize_normal_map`]) and 2DGS / 3DGS splat
+//! ([`read_view_normal_maps`], resized on reading by
+//! [`relief_geom::resize_normal_map`]) and 2DGS / 3DGS splat
 //! clouds ([`read_splat_ply`], [`write_splat_ply`], [`SplatCloud`]).
 //!
 //! ```
@@ -76,7 +77,7 @@ pub use diligent::{
     diligent_intrinsics, find_diligent_objects, read_diligent_object, write_diligent_object,
     DiligentObject, DILIGENT_CX, DILIGENT_CY, DILIGENT_FX, DILIGENT_FY,
 };
-pub use dtu::{dtu_world_mat, read_dtu_scan, DtuReadOptions, DtuScan, DTU_MASK_THRESHOLD};
+pub use dtu::{read_dtu_scan, DtuReadOptions, DtuScan, DTU_MASK_THRESHOLD};
 pub use dtu_eval::{read_dtu_eval, write_dtu_eval, DtuEvalFiles, DtuEvalPaths};
 pub use dtu_write::write_dtu_scan_idr;
 pub use error::IoError;
@@ -100,9 +101,7 @@ pub use npy::{
 pub use photo::{read_photo, Photo, PHOTO_EXTENSIONS};
 pub use png::{write_png_gray16, write_png_gray8, write_png_rgb16, write_png_rgb8, write_rgb_png};
 pub use preview::{write_normal_map_png16, write_normals_png, write_weights_png};
-pub use prior_normals::{
-    read_view_normal_maps, resize_normal_map, MAX_ASPECT_DIFFERENCE, VIEW_NORMAL_EXTENSIONS,
-};
+pub use prior_normals::{read_view_normal_maps, MAX_ASPECT_DIFFERENCE, VIEW_NORMAL_EXTENSIONS};
 pub use splat_ply::{read_splat_ply, write_splat_ply, SplatCloud, SPLAT_REST_COUNTS};
 pub use staging::Staging;
 

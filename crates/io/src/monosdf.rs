@@ -6,15 +6,14 @@
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
+use relief_geom::{box_downscale_normals, unit_or_nan, NormalMap, Rigid3};
 use relief_geom::{decompose_projection, mat34_mul_mat4, mat4_top_rows, Camera, Grid, Intrinsics};
-use relief_geom::{NormalMap, Rigid3};
 
 use crate::dtu::{
     dtu_error, read_cameras, size_text, DtuReadOptions, DtuScan, CAMERA_FILES, IMAGE_DIRS,
 };
 use crate::error::{file_name, folder_name, read_bytes};
 use crate::npy::{read_npy_bytes, shape_text};
-use crate::prior_normals::{box_downscale_normals, unit_or_nan};
 use crate::IoError;
 
 /// Width of the DTU capture that MonoSDF's `world_mat_i` describe, pixels.

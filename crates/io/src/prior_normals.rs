@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
-use relief_geom::{norm3, Grid, NormalFrame, NormalMap};
+use relief_geom::{resize_normal_map, unit_or_nan, NormalFrame, NormalMap};
 
 use crate::error::{extension_lower, file_name};
 use crate::normals::{default_mask, read_normal_map};
@@ -21,23 +21,10 @@ pub const VIEW_NORMAL_EXTENSIONS: [&str; 3] = ["npy", "exr", "png"];
 /// crop) and resizing would distort it.
 pub const MAX_ASPECT_DIFFERENCE: f64 = 0.01;
 
-/// Below this length a resized or averaged vector has no direction (NaN).
-const MIN_LENGTH: f64 = 1e-6;
-
 fn view_error(path: &Path, problem: impl Into<String>) -> IoError {
     IoError::ViewFiles {
         problem: problem.into(),
         path: path.to_path_buf(),
-    }
-}
-
-/// `v` scaled to unit length, or NaN when it is not finite or (nearly) zero.
-pub(crate) fn unit_or_nan(v: [f64; 3]) -> [f64; 3] {
-    let n = norm3(v);
-    if n.is_finite() && n > MIN_LENGTH {
-        v.map(|c| c / n)
-    } else {
-        [f64::NAN; 3]
     }
 }
 
@@ -116,7 +103,7 @@ pub(crate) fn indexed_view_files(
 /// (for files with alpha) at least 0.5. Such vectors are normalised; every
 /// other pixel is NaN (no prior), so 8-bit quantisation is corrected but
 /// backgrounds (black, white, zero) never become normals. A map of another
-/// size than `width x height` is then resized by [`resize_normal_map`]
+/// size than `width x height` is then resized by [`resize_normal_map`](relief_geom::resize_normal_map)
 /// (bilinear, renormalised, NaN where a neighbour is NaN), provided its
 /// aspect ratio is within [`MAX_ASPECT_DIFFERENCE`] (1 %) of the view's.
 ///
@@ -180,85 +167,13 @@ pub fn read_view_normal_maps(
         .collect()
 }
 
-/// Resizes a normal map to `width x height` by bilinear interpolation of
-/// the vectors, then renormalises.
-///
-/// Pixel centres are aligned (output pixel `c` samples input column
-/// `(c + 0.5) · w_in / width - 0.5`, clamped to the map), so a map resized
-/// to its own size is only renormalised. An output pixel is NaN where any
-/// input pixel it interpolates with a non-zero weight is NaN (or not
-/// finite), and where the interpolated vector is (nearly) zero; priors are
-/// never invented at the edge of a masked region. Downsizing by more than 2
-/// skips input pixels (bilinear, not an area filter); an empty input map
-/// gives an all-NaN output.
-pub fn resize_normal_map(map: &NormalMap, width: usize, height: usize) -> NormalMap {
-    let (w, h) = map.size();
-    if w == 0 || h == 0 {
-        return Grid::filled(width, height, [f64::NAN; 3]);
-    }
-    // Source coordinate, lower tap, upper tap and the upper tap's weight.
-    let taps = |n_in: usize, n_out: usize, i: usize| {
-        let s = ((i as f64 + 0.5) * n_in as f64 / n_out as f64 - 0.5).clamp(0.0, (n_in - 1) as f64);
-        let lo = s.floor() as usize;
-        (lo, (lo + 1).min(n_in - 1), s - lo as f64)
-    };
-    let cols: Vec<_> = (0..width).map(|c| taps(w, width, c)).collect();
-    let rows: Vec<_> = (0..height).map(|r| taps(h, height, r)).collect();
-    Grid::from_fn(width, height, |c, r| {
-        let (x0, x1, tx) = cols[c];
-        let (y0, y1, ty) = rows[r];
-        let mut sum = [0.0; 3];
-        for (x, y, weight) in [
-            (x0, y0, (1.0 - tx) * (1.0 - ty)),
-            (x1, y0, tx * (1.0 - ty)),
-            (x0, y1, (1.0 - tx) * ty),
-            (x1, y1, tx * ty),
-        ] {
-            if weight == 0.0 {
-                continue;
-            }
-            let v = map.at(x, y);
-            if !v.iter().all(|c| c.is_finite()) {
-                return [f64::NAN; 3];
-            }
-            for k in 0..3 {
-                sum[k] += weight * v[k];
-            }
-        }
-        unit_or_nan(sum)
-    })
-}
-
-/// A normal map box-filtered by `f` (each output pixel the mean of an
-/// `f x f` block, trailing rows and columns dropped, as the DTU images are),
-/// renormalised; NaN where any pixel of the block is not finite.
-pub(crate) fn box_downscale_normals(map: &NormalMap, f: usize) -> NormalMap {
-    if f <= 1 {
-        return map.clone();
-    }
-    Grid::from_fn(map.width() / f, map.height() / f, |c, r| {
-        let mut sum = [0.0; 3];
-        for y in f * r..f * r + f {
-            for x in f * c..f * c + f {
-                let v = map.at(x, y);
-                if !v.iter().all(|c| c.is_finite()) {
-                    return [f64::NAN; 3];
-                }
-                for k in 0..3 {
-                    sum[k] += v[k];
-                }
-            }
-        }
-        unit_or_nan(sum)
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::npy::tests::npy_bytes;
     use crate::test_util::temp_dir;
     use crate::{write_npy_normals_f32, write_png_rgb16, write_png_rgb8};
+    use relief_geom::{norm3, Grid};
 
     fn close(a: [f64; 3], b: [f64; 3], tol: f64) -> bool {
         (0..3).all(|k| (a[k] - b[k]).abs() <= tol)
@@ -274,69 +189,6 @@ mod tests {
             let (x, y) = (c as f64 / w as f64 - 0.5, r as f64 / h as f64 - 0.5);
             unit_or_nan([0.6 * x, -0.4 * y, -1.0])
         })
-    }
-
-    #[test]
-    fn resize_same_size_upsample_and_nan() {
-        let m = field(8, 6);
-        let same = resize_normal_map(&m, 8, 6);
-        for (a, b) in same.as_slice().iter().zip(m.as_slice()) {
-            assert!(close(*a, *b, 1e-15));
-        }
-        // Doubling: every output pixel lies between its neighbours, unit length.
-        let big = resize_normal_map(&m, 16, 12);
-        for v in big.as_slice() {
-            assert!((norm3(*v) - 1.0).abs() < 1e-12);
-        }
-        // Pixel-centre alignment: output (1, 1) samples input (0.25, 0.25).
-        let want = unit_or_nan(
-            [
-                (0, 0, 0.5625),
-                (1, 0, 0.1875),
-                (0, 1, 0.1875),
-                (1, 1, 0.0625),
-            ]
-            .iter()
-            .fold([0.0; 3], |s, &(x, y, wt)| {
-                let v = m.at(x, y);
-                [s[0] + wt * v[0], s[1] + wt * v[1], s[2] + wt * v[2]]
-            }),
-        );
-        assert!(close(big.at(1, 1), want, 1e-12));
-        // Corners clamp to the corner pixel.
-        assert!(close(big.at(0, 0), m.at(0, 0), 1e-12));
-        // A NaN pixel blanks the outputs that interpolate it, no others.
-        let mut holed = m.clone();
-        holed.set(3, 2, [f64::NAN; 3]);
-        let out = resize_normal_map(&holed, 16, 12);
-        for r in 0..12 {
-            for c in 0..16 {
-                let near = (5..=8).contains(&c) && (3..=6).contains(&r);
-                assert_eq!(is_nan(out.at(c, r)), near, "({c}, {r})");
-            }
-        }
-        // Opposite vectors cancel: NaN, not an arbitrary direction.
-        let flip = Grid::from_fn(2, 1, |c, _| [0.0, 0.0, if c == 0 { 1.0 } else { -1.0 }]);
-        assert!(is_nan(resize_normal_map(&flip, 1, 1).at(0, 0)));
-        let empty: NormalMap = Grid::filled(0, 0, [0.0; 3]);
-        assert!(is_nan(resize_normal_map(&empty, 2, 2).at(1, 1)));
-    }
-
-    #[test]
-    fn box_downscale_means_blocks_and_keeps_nan() {
-        let mut m = field(6, 4);
-        let half = box_downscale_normals(&m, 2);
-        assert_eq!(half.size(), (3, 2));
-        let sum = [(2, 2), (3, 2), (2, 3), (3, 3)]
-            .iter()
-            .fold([0.0; 3], |s, &(x, y)| {
-                let v = m.at(x, y);
-                [s[0] + v[0], s[1] + v[1], s[2] + v[2]]
-            });
-        assert!(close(half.at(1, 1), unit_or_nan(sum), 1e-15));
-        m.set(5, 0, [f64::NAN; 3]);
-        let half = box_downscale_normals(&m, 2);
-        assert!(is_nan(half.at(2, 0)) && !is_nan(half.at(2, 1)) && !is_nan(half.at(1, 0)));
     }
 
     #[test]
