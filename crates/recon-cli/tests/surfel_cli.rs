@@ -207,6 +207,15 @@ fn dtu_writes_mesh_splats_report_renders_and_checkpoint() {
     assert!(!renders.is_empty(), "no renders");
     for p in &renders {
         let img = image::open(p).unwrap();
+        if p.to_string_lossy().ends_with("_depth.png") {
+            // The depth picture: the view-sized map with a labelled colour
+            // bar to its right (relief_viz's layout; the height does not
+            // depend on the labels).
+            let layout = relief_viz::ColourBarLayout::new(WIDTH as usize, HEIGHT as usize, 0);
+            assert_eq!(img.height() as usize, layout.height, "{}", p.display());
+            assert!(img.width() as usize > layout.width, "{}", p.display());
+            continue;
+        }
         assert_eq!(
             (img.width(), img.height()),
             (WIDTH, HEIGHT),
@@ -214,6 +223,9 @@ fn dtu_writes_mesh_splats_report_renders_and_checkpoint() {
             p.display()
         );
     }
+    assert!(renders
+        .iter()
+        .any(|p| p.to_string_lossy().ends_with("_depth.png")));
     assert!(renders
         .iter()
         .any(|p| p.to_string_lossy().ends_with("_rgb.png")));
