@@ -18,7 +18,8 @@
 //! observability mask, ground plane). MonoSDF's DTU layout
 //! ([`read_monosdf_scan`], [`is_monosdf_scan`]: square crops with
 //! monocular normal predictions), per-view predicted normal maps
-//! ([`read_view_normal_maps`], [`resize_normal_map`]) and 2DGS / 3DGS splat
+//! ([`read_view_normal_maps`], resized on reading by
+//! [`relief_geom::resize_normal_map`]) and 2DGS / 3DGS splat
 //! clouds ([`read_splat_ply`], [`write_splat_ply`], [`SplatCloud`]).
 //!
 //! ```
@@ -54,7 +55,6 @@ mod dtu_write;
 mod error;
 mod exr;
 mod gltf;
-mod heatmap;
 mod intrinsics;
 mod mask;
 mod mat;
@@ -77,13 +77,12 @@ pub use diligent::{
     diligent_intrinsics, find_diligent_objects, read_diligent_object, write_diligent_object,
     DiligentObject, DILIGENT_CX, DILIGENT_CY, DILIGENT_FX, DILIGENT_FY,
 };
-pub use dtu::{dtu_world_mat, read_dtu_scan, DtuReadOptions, DtuScan, DTU_MASK_THRESHOLD};
+pub use dtu::{read_dtu_scan, DtuReadOptions, DtuScan, DTU_MASK_THRESHOLD};
 pub use dtu_eval::{read_dtu_eval, write_dtu_eval, DtuEvalFiles, DtuEvalPaths};
 pub use dtu_write::write_dtu_scan_idr;
 pub use error::IoError;
 pub use exr::{write_depth_exr, write_normals_exr};
 pub use gltf::write_glb;
-pub use heatmap::write_heatmap_png;
 pub use intrinsics::read_intrinsics;
 pub use mask::read_mask;
 pub use mat::{read_mat_array, write_mat_v5, write_mat_v5_vars, MatArray, MatData};
@@ -100,13 +99,9 @@ pub use npy::{
     write_npy_normals_in_frame,
 };
 pub use photo::{read_photo, Photo, PHOTO_EXTENSIONS};
-pub use png::{write_png_gray16, write_png_gray8, write_png_rgb16, write_png_rgb8};
-pub use preview::{
-    turbo, write_depth_png, write_normal_map_png16, write_normals_png, write_weights_png,
-};
-pub use prior_normals::{
-    read_view_normal_maps, resize_normal_map, MAX_ASPECT_DIFFERENCE, VIEW_NORMAL_EXTENSIONS,
-};
+pub use png::{write_png_gray16, write_png_gray8, write_png_rgb16, write_png_rgb8, write_rgb_png};
+pub use preview::{write_normal_map_png16, write_normals_png, write_weights_png};
+pub use prior_normals::{read_view_normal_maps, MAX_ASPECT_DIFFERENCE, VIEW_NORMAL_EXTENSIONS};
 pub use splat_ply::{read_splat_ply, write_splat_ply, SplatCloud, SPLAT_REST_COUNTS};
 pub use staging::Staging;
 
