@@ -59,7 +59,7 @@ pub struct SynthDiligentArgs {
     /// Analytic surfaces to render.
     #[arg(long, value_enum)]
     pub surface: Vec<SurfaceArg>,
-    /// A fixed suite of scenes: `occlusion` writes eight multi-part scenes (bunny, Spot, spheres, a bowl, boxes at 1450-1650 mm) whose parts occlude each other inside one mask, each with `normal_map.png` (BiNI layout, for `bini compare`), `parts.png` (part index + 1 per pixel) and `scene.json` besides the DiLiGenT files.
+    /// A fixed suite of scenes: `occlusion` writes thirteen multi-part scenes (bunny, Spot, spheres, a bowl, boxes at 1450-1650 mm): eight whose parts occlude each other inside one mask (occ01-occ08) and five whose parts touch along creases (occ09-occ13), each with `normal_map.png` (BiNI layout, for `bini compare`), `parts.png` (part index + 1 per pixel) and `scene.json` besides the DiLiGenT files.
     #[arg(long, value_enum)]
     pub suite: Option<SuiteArg>,
     /// Only the suite's scenes whose names contain one of these (comma-separated).

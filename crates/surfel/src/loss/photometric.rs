@@ -588,7 +588,7 @@ mod tests {
     /// Timing at the size of a DTU training view at 1/4 scale (400×300):
     /// `cargo test -p relief-surfel --release -- --ignored --nocapture photometric_timing`.
     #[test]
-    #[ignore]
+    #[ignore = "timing, not a check: run by hand with --ignored --nocapture"]
     fn photometric_timing_400x300() {
         let (w, h) = (400, 300);
         let (r, t) = golden_pair(w, h);
