@@ -264,9 +264,9 @@ fn reference_mode_matches_upstream() {
     assert_no_problems(problems);
 }
 
-/// Fig5_plant (504k pixels): the same checks; slow, so run by the benchmark.
+/// Fig5_plant (504k pixels): the same checks, in a test of its own because
+/// it takes about a minute (it runs in CI; `bini bench` checks it too).
 #[test]
-#[ignore = "Fig5_plant takes about a minute; run by the benchmark"]
 fn reference_mode_matches_upstream_plant() {
     let objects = objects();
     let plant = objects
