@@ -9,6 +9,12 @@
 //!   camera;
 //! - depth is z along the optical axis, NaN where invalid.
 //!
+//! Small dense linear algebra (3 x 3 and 4 x 4 products, inverses, the RQ
+//! split of a projection matrix, rotations and quaternions) is
+//! [nalgebra](https://nalgebra.org)'s, re-exported as [`nalgebra`]; the
+//! public values stay row-major arrays named by their frames
+//! (`world_from_camera: Rigid3`).
+//!
 //! ```
 //! use relief_geom::{Grid, Mask, NormalFrame};
 //! // A 3 x 2 mask with one hole, and its 4-connected components.
@@ -44,9 +50,14 @@ pub use resample::{
     box_downscale_normals, box_downscale_rgb, majority_downscale, resize_normal_map, unit_or_nan,
 };
 pub use rigid::{
-    mat3_apply, mat3_det, mat3_mul, mat3_transpose, rotation_about, Camera, Mat3, Rigid3,
-    IDENTITY_ROTATION,
+    from_matrix3, mat3_apply, mat3_det, mat3_mul, mat3_transpose, rotation_about, to_matrix3,
+    Camera, Mat3, Rigid3, IDENTITY_ROTATION,
 };
+
+/// nalgebra, the linear algebra under [`Rigid3`], [`decompose_projection`]
+/// and [`mat4_inverse`], re-exported so that downstream crates use the same
+/// version (`relief_geom::nalgebra::{Matrix3, UnitQuaternion, SymmetricEigen}`).
+pub use nalgebra;
 pub use rng::{mix64, stream_key, SplitMix64};
 pub use trimesh::{area_weighted_normals, TriMesh};
 pub use voxel_mask::VoxelMask;

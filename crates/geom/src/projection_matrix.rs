@@ -8,7 +8,9 @@
 //! camera. `R` and `t` are `camera_from_world`; `P` is defined up to a
 //! non-zero scale, negative scales included.
 
-use crate::{mat3_det, Intrinsics, Rigid3};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
+
+use crate::{from_matrix3, mat3_det, to_matrix3, Intrinsics, Rigid3};
 use crate::{GeomError, Mat3};
 
 /// A 3 x 4 matrix, row-major: `m[row][col]`.
@@ -32,27 +34,35 @@ pub const IDENTITY_MAT4: Mat4 = [
 /// near `1e-7 * fx`.
 pub const MAX_SKEW_RATIO: f64 = 1e-6;
 
+fn to_matrix34(m: &Mat34) -> Matrix3x4<f64> {
+    Matrix3x4::from_fn(|i, j| m[i][j])
+}
+
+fn from_matrix34(m: &Matrix3x4<f64>) -> Mat34 {
+    [0, 1, 2].map(|i| [0, 1, 2, 3].map(|j| m[(i, j)]))
+}
+
+fn to_matrix4(m: &Mat4) -> Matrix4<f64> {
+    Matrix4::from_fn(|i, j| m[i][j])
+}
+
+fn from_matrix4(m: &Matrix4<f64>) -> Mat4 {
+    [0, 1, 2, 3].map(|i| [0, 1, 2, 3].map(|j| m[(i, j)]))
+}
+
+fn homogeneous(p: [f64; 3]) -> Vector4<f64> {
+    Vector4::new(p[0], p[1], p[2], 1.0)
+}
+
 /// The product `a b` (apply `b` first).
 pub fn mat4_mul(a: &Mat4, b: &Mat4) -> Mat4 {
-    let mut m = [[0.0; 4]; 4];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = (0..4).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    m
+    from_matrix4(&(to_matrix4(a) * to_matrix4(b)))
 }
 
 /// The product `a b` of a 3 x 4 and a 4 x 4 matrix (e.g. DTU's
 /// `P_world · scale_mat`, the projection of unit-sphere points).
 pub fn mat34_mul_mat4(a: &Mat34, b: &Mat4) -> Mat34 {
-    let mut m = [[0.0; 4]; 3];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = (0..4).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    m
+    from_matrix34(&(to_matrix34(a) * to_matrix4(b)))
 }
 
 /// The 3 x 4 matrix as a 4 x 4 one with last row `(0, 0, 0, 1)` (the form
@@ -69,105 +79,75 @@ pub fn mat4_top_rows(m: &Mat4) -> Mat34 {
 /// `m (p, 1)` with the homogeneous coordinate divided out (for affine `m`,
 /// such as DTU's scale matrices, simply the transformed point).
 pub fn mat4_apply_point(m: &Mat4, p: [f64; 3]) -> [f64; 3] {
-    let h = [p[0], p[1], p[2], 1.0];
-    let row = |i: usize| (0..4).map(|k| m[i][k] * h[k]).sum::<f64>();
-    let w = row(3);
-    [row(0) / w, row(1) / w, row(2) / w]
+    let h = to_matrix4(m) * homogeneous(p);
+    [h[0] / h[3], h[1] / h[3], h[2] / h[3]]
 }
 
-/// The inverse by Gauss-Jordan elimination with partial pivoting; `None` if
-/// `m` is singular (a pivot below `1e-12` times the largest entry) or not
-/// finite.
+/// The inverse by LU factorisation with partial pivoting (nalgebra's
+/// [`nalgebra::LU`]); `None` if `m` is singular (a pivot below `1e-12` times
+/// the largest entry) or not finite.
 pub fn mat4_inverse(m: &Mat4) -> Option<Mat4> {
-    let scale = m.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
-    if !(scale.is_finite() && scale > 0.0) {
+    if m.iter().flatten().any(|v| !v.is_finite()) {
         return None;
     }
-    let mut a = *m;
-    let mut inv = IDENTITY_MAT4;
-    for col in 0..4 {
-        let pivot = (col..4).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
-        if a[pivot][col].abs() <= 1e-12 * scale {
-            return None;
-        }
-        a.swap(col, pivot);
-        inv.swap(col, pivot);
-        let d = a[col][col];
-        for k in 0..4 {
-            a[col][k] /= d;
-            inv[col][k] /= d;
-        }
-        for row in 0..4 {
-            if row != col {
-                let f = a[row][col];
-                if f != 0.0 {
-                    for k in 0..4 {
-                        a[row][k] -= f * a[col][k];
-                        inv[row][k] -= f * inv[col][k];
-                    }
-                }
-            }
-        }
+    let scale = m.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
+    if scale == 0.0 {
+        return None;
     }
-    Some(inv)
+    let lu = to_matrix4(m).lu();
+    if lu.u().diagonal().iter().any(|d| d.abs() <= 1e-12 * scale) {
+        return None;
+    }
+    lu.try_inverse().map(|inv| from_matrix4(&inv))
 }
 
 /// The pixel `(col, row)` at which `p` maps a world point, or `None` if the
 /// point is on or behind the camera's plane (`w <= 0`; for a `P` with a
 /// negative scale, compare with the decomposed camera instead).
 pub fn project_with(p: &Mat34, point: [f64; 3]) -> Option<[f64; 2]> {
-    let h = [point[0], point[1], point[2], 1.0];
-    let row = |i: usize| (0..4).map(|k| p[i][k] * h[k]).sum::<f64>();
-    let w = row(2);
-    (w > 0.0).then(|| [row(0) / w, row(1) / w])
+    let h = to_matrix34(p) * homogeneous(point);
+    (h[2] > 0.0).then(|| [h[0] / h[2], h[1] / h[2]])
 }
 
 /// `P = K [R | t]` with `(R, t)` = `world_from_camera.inverse()`
 /// (`camera_from_world`), normalised so that `K[2][2] = 1`.
 pub fn compose_projection(k: &Intrinsics, world_from_camera: &Rigid3) -> Mat34 {
-    let camera_from_world = world_from_camera.inverse();
-    let r = camera_from_world.rotation;
-    let t = camera_from_world.translation;
-    let km: Mat3 = [[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]];
-    let mut p = [[0.0; 4]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            p[i][j] = (0..3).map(|l| km[i][l] * r[l][j]).sum();
-        }
-        p[i][3] = (0..3).map(|l| km[i][l] * t[l]).sum();
-    }
-    p
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    crate::dot3(a, b)
-}
-
-/// `a - s b`.
-fn sub_scaled(a: [f64; 3], s: f64, b: [f64; 3]) -> [f64; 3] {
-    [a[0] - s * b[0], a[1] - s * b[1], a[2] - s * b[2]]
-}
-
-/// `v` minus its components along the orthonormal `basis`, orthogonalised
-/// twice (two Gram-Schmidt passes keep the result orthogonal to rounding).
-fn orthogonalise(mut v: [f64; 3], basis: &[[f64; 3]]) -> [f64; 3] {
-    for _ in 0..2 {
-        for &b in basis {
-            v = sub_scaled(v, dot(v, b), b);
-        }
-    }
-    v
+    let camera_from_world = world_from_camera.inverse().isometry();
+    let km = Matrix3::new(k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0);
+    let mut rt = Matrix3x4::zeros();
+    rt.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(camera_from_world.rotation.matrix());
+    rt.set_column(3, &camera_from_world.translation.vector);
+    from_matrix34(&(km * rt))
 }
 
 fn invalid(problem: String) -> GeomError {
     GeomError::InvalidProjection(problem)
 }
 
+/// RQ decomposition `m = k r` of a 3 x 3 matrix, `k` upper triangular with a
+/// non-negative diagonal and `r` orthonormal, from nalgebra's Householder QR
+/// of the row-reversed transpose: with `J` the exchange matrix,
+/// `(J m)ᵀ = Q R'` gives `m = (J R'ᵀ J)(J Qᵀ)`.
+fn rq3(m: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let j = Matrix3::new(0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0);
+    let qr = (j * m).transpose().qr();
+    let mut k = j * qr.r().transpose() * j;
+    let mut r = j * qr.q().transpose();
+    for i in 0..3 {
+        if k[(i, i)] < 0.0 {
+            k.column_mut(i).neg_mut();
+            r.row_mut(i).neg_mut();
+        }
+    }
+    (k, r)
+}
+
 /// Splits `P = λ K [R | t]` into relief's intrinsics and the camera's pose
 /// `world_from_camera` (the inverse of `(R, t)`).
 ///
-/// The left 3 x 3 block `M` is RQ-decomposed by Gram-Schmidt on its rows,
-/// from the last up: `M = K R` with `K` upper triangular with a positive
+/// The left 3 x 3 block `M` is RQ-decomposed (nalgebra's Householder QR on
+/// the row-reversed transpose): `M = K R` with `K` upper triangular with a positive
 /// diagonal and `R` orthonormal. `P` is defined up to scale, so if
 /// `det M < 0` the whole of `P` is negated first, which makes `R` a proper
 /// rotation (determinant +1) and puts the scene in front of the camera for
@@ -211,17 +191,10 @@ pub fn decompose_projection(p: &Mat34) -> Result<(Intrinsics, Rigid3), GeomError
         m = m.map(|r| r.map(|v| -v));
         p4 = p4.map(|v| -v);
     }
-    // Rows of M = K R: m3 = k33 r3, m2 = k22 r2 + k23 r3,
-    // m1 = k11 r1 + k12 r2 + k13 r3.
-    let r3 = crate::normalize3(m[2]);
-    let r2 = crate::normalize3(orthogonalise(m[1], &[r3]));
-    let r1 = crate::normalize3(orthogonalise(m[0], &[r3, r2]));
-    let rotation: Mat3 = [r1, r2, r3];
-    // K = M R^T, upper triangular up to rounding.
-    let k = [0, 1, 2].map(|i| [r1, r2, r3].map(|r| dot(m[i], r)));
-    let k33 = k[2][2];
-    let (fx, skew, cx) = (k[0][0] / k33, k[0][1] / k33, k[0][2] / k33);
-    let (fy, cy) = (k[1][1] / k33, k[1][2] / k33);
+    let (k, rotation) = rq3(&to_matrix3(&m));
+    let k33 = k[(2, 2)];
+    let (fx, skew, cx) = (k[(0, 0)] / k33, k[(0, 1)] / k33, k[(0, 2)] / k33);
+    let (fy, cy) = (k[(1, 1)] / k33, k[(1, 2)] / k33);
     if skew.abs() > MAX_SKEW_RATIO * fx {
         return Err(invalid(format!(
             "projection matrix has skew K[0][1] = {skew} (fx = {fx}); relief's intrinsics have \
@@ -229,13 +202,14 @@ pub fn decompose_projection(p: &Mat34) -> Result<(Intrinsics, Rigid3), GeomError
         )));
     }
     let intrinsics = Intrinsics::new(fx, fy, cx, cy)?;
-    // t = K^-1 p4 by back substitution with the unnormalised K (skew kept).
-    let t3 = p4[2] / k[2][2];
-    let t2 = (p4[1] - k[1][2] * t3) / k[1][1];
-    let t1 = (p4[0] - k[0][1] * t2 - k[0][2] * t3) / k[0][0];
+    // t = K^-1 p4 by back substitution with the unnormalised K (skew kept);
+    // K's diagonal is positive here (the determinant test above).
+    let t = k
+        .solve_upper_triangular(&Vector3::from(p4))
+        .expect("K has a positive diagonal");
     let camera_from_world = Rigid3 {
-        rotation,
-        translation: [t1, t2, t3],
+        rotation: from_matrix3(&rotation),
+        translation: t.into(),
     };
     Ok((intrinsics, camera_from_world.inverse()))
 }

@@ -1,6 +1,15 @@
 //! 3 x 3 matrices, rigid transforms named by their frames
 //! (`world_from_camera`: `p_world = world_from_camera.apply(p_camera)`), and
 //! posed pinhole cameras.
+//!
+//! The values are plain row-major arrays (what files store and what the
+//! per-pixel code reads); the algebra on them is nalgebra's: [`to_matrix3`]
+//! and [`from_matrix3`] convert, [`Rigid3::isometry`] and
+//! [`Rigid3::from_isometry`] give an [`IsometryMatrix3`], and
+//! [`Rigid3::quaternion`] and [`Rigid3::from_quaternion`] a
+//! [`UnitQuaternion`].
+
+use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::{Intrinsics, TriMesh};
 
@@ -10,62 +19,66 @@ pub type Mat3 = [[f64; 3]; 3];
 /// The identity matrix.
 pub const IDENTITY_ROTATION: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
+/// The row-major array as an nalgebra matrix (column-major inside).
+#[inline]
+pub fn to_matrix3(m: &Mat3) -> Matrix3<f64> {
+    Matrix3::new(
+        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
+    )
+}
+
+/// The nalgebra matrix as a row-major array.
+#[inline]
+pub fn from_matrix3(m: &Matrix3<f64>) -> Mat3 {
+    [0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]])
+}
+
 /// `m v`.
 #[inline]
 pub fn mat3_apply(m: &Mat3, v: [f64; 3]) -> [f64; 3] {
-    [
-        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
-        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
-    ]
+    (to_matrix3(m) * Vector3::from(v)).into()
 }
 
 /// The product `a b` (apply `b` first).
 pub fn mat3_mul(a: &Mat3, b: &Mat3) -> Mat3 {
-    let mut m = [[0.0; 3]; 3];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = (0..3).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    m
+    from_matrix3(&(to_matrix3(a) * to_matrix3(b)))
 }
 
 /// The transpose (the inverse of a rotation).
 pub fn mat3_transpose(m: &Mat3) -> Mat3 {
-    let mut t = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            t[i][j] = m[j][i];
-        }
-    }
-    t
+    from_matrix3(&to_matrix3(m).transpose())
 }
 
 /// The determinant.
 pub fn mat3_det(m: &Mat3) -> f64 {
-    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    to_matrix3(m).determinant()
 }
 
 /// The rotation by `angle_rad` about `axis` (any non-zero length),
-/// right-handed (Rodrigues' formula).
+/// right-handed (Rodrigues' formula, nalgebra's
+/// [`Rotation3::from_axis_angle`]).
 pub fn rotation_about(axis: [f64; 3], angle_rad: f64) -> Mat3 {
-    let [x, y, z] = crate::normalize3(axis);
-    let (s, c) = angle_rad.sin_cos();
-    let t = 1.0 - c;
-    [
-        [c + x * x * t, x * y * t - z * s, x * z * t + y * s],
-        [y * x * t + z * s, c + y * y * t, y * z * t - x * s],
-        [z * x * t - y * s, z * y * t + x * s, c + z * z * t],
-    ]
+    let axis = Unit::new_normalize(Vector3::from(axis));
+    from_matrix3(Rotation3::from_axis_angle(&axis, angle_rad).matrix())
 }
 
 /// A rigid transform `p_to = rotation p_from + translation`. Name values by
 /// their frames, read right to left: `world_from_camera.apply(p_camera)` is
 /// a world point, and `world_from_camera.compose(&camera_from_object)` is
 /// `world_from_object` (see [`Rigid3::compose`]).
+///
+/// ```
+/// use relief_geom::{rotation_about, Rigid3};
+/// use relief_geom::nalgebra::{UnitQuaternion, Vector3};
+/// let q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.5);
+/// let world_from_camera = Rigid3::from_quaternion(&q, [1.0, 2.0, 3.0]);
+/// let r = rotation_about([0.0, 1.0, 0.0], 0.5);
+/// assert!((0..3).all(|i| (0..3).all(|j| (world_from_camera.rotation[i][j] - r[i][j]).abs() < 1e-15)));
+/// let p_world = world_from_camera.apply([0.0, 0.0, 1.0]);
+/// let back = world_from_camera.inverse().apply(p_world);
+/// assert!((back[2] - 1.0).abs() < 1e-15);
+/// assert!(world_from_camera.quaternion().angle_to(&q) < 1e-15);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rigid3 {
     /// A rotation matrix (orthonormal, determinant 1).
@@ -87,15 +100,47 @@ impl Rigid3 {
         translation: [0.0; 3],
     };
 
+    /// The rigid transform of an nalgebra isometry (rotation kept as a
+    /// matrix).
+    pub fn from_isometry(iso: &IsometryMatrix3<f64>) -> Rigid3 {
+        Rigid3 {
+            rotation: from_matrix3(iso.rotation.matrix()),
+            translation: iso.translation.vector.into(),
+        }
+    }
+
+    /// As an nalgebra isometry with a rotation matrix (the entries are taken
+    /// as they are, not re-orthonormalised).
+    #[inline]
+    pub fn isometry(&self) -> IsometryMatrix3<f64> {
+        IsometryMatrix3::from_parts(
+            Translation3::from(Vector3::from(self.translation)),
+            Rotation3::from_matrix_unchecked(to_matrix3(&self.rotation)),
+        )
+    }
+
+    /// The rigid transform `p -> q p + translation` of a unit quaternion.
+    pub fn from_quaternion(q: &UnitQuaternion<f64>, translation: [f64; 3]) -> Rigid3 {
+        Rigid3 {
+            rotation: from_matrix3(q.to_rotation_matrix().matrix()),
+            translation,
+        }
+    }
+
+    /// The rotation as a unit quaternion (the nearest one if `rotation` is
+    /// orthonormal only up to rounding).
+    pub fn quaternion(&self) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(to_matrix3(
+            &self.rotation,
+        )))
+    }
+
     /// `rotation p + translation`.
     #[inline]
     pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        let q = mat3_apply(&self.rotation, p);
-        [
-            q[0] + self.translation[0],
-            q[1] + self.translation[1],
-            q[2] + self.translation[2],
-        ]
+        self.isometry()
+            .transform_point(&nalgebra::Point3::from(p))
+            .into()
     }
 
     /// `rotation v`: a direction or normal.
@@ -106,20 +151,12 @@ impl Rigid3 {
 
     /// The inverse: `camera_from_world = world_from_camera.inverse()`.
     pub fn inverse(&self) -> Rigid3 {
-        let rt = mat3_transpose(&self.rotation);
-        let t = mat3_apply(&rt, self.translation);
-        Rigid3 {
-            rotation: rt,
-            translation: [-t[0], -t[1], -t[2]],
-        }
+        Rigid3::from_isometry(&self.isometry().inverse())
     }
 
     /// `a_from_c = a_from_b.compose(&b_from_c)`: apply `b_from_c` first.
     pub fn compose(&self, b_from_c: &Rigid3) -> Rigid3 {
-        Rigid3 {
-            rotation: mat3_mul(&self.rotation, &b_from_c.rotation),
-            translation: self.apply(b_from_c.translation),
-        }
+        Rigid3::from_isometry(&(self.isometry() * b_from_c.isometry()))
     }
 
     /// The mesh with positions transformed and normals rotated.
@@ -215,6 +252,40 @@ mod tests {
         assert!((mat3_det(&a.rotation) - 1.0).abs() < 1e-12);
         let i = a.compose(&a.inverse());
         assert!(close(i.translation, [0.0; 3], 1e-12));
+    }
+
+    #[test]
+    fn isometries_and_quaternions_round_trip() {
+        let a = Rigid3 {
+            rotation: rotation_about([1.0, -2.0, 0.5], 2.9),
+            translation: [4.0, 0.5, -7.0],
+        };
+        let back = Rigid3::from_isometry(&a.isometry());
+        assert_eq!(back, a);
+        let q = a.quaternion();
+        let again = Rigid3::from_quaternion(&q, a.translation);
+        for i in 0..3 {
+            assert!(close(again.rotation[i], a.rotation[i], 1e-15), "{again:?} {a:?}");
+        }
+        // The quaternion of a rotation about an axis has that axis and angle.
+        let (axis, angle) = q.axis_angle().unwrap();
+        let n = crate::normalize3([1.0, -2.0, 0.5]);
+        assert!((angle - 2.9).abs() < 1e-14);
+        assert!(close([axis.x, axis.y, axis.z], n, 1e-14));
+        // A composition of quaternions is the composition of the matrices.
+        let b = Rigid3::from_quaternion(
+            &nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1),
+            [0.0, 1.0, 0.0],
+        );
+        let qab = Rigid3::from_quaternion(&(q * b.quaternion()), a.apply(b.translation));
+        let ab = a.compose(&b);
+        for i in 0..3 {
+            assert!(close(qab.rotation[i], ab.rotation[i], 1e-15));
+        }
+        assert!(close(qab.translation, ab.translation, 1e-15));
+        let m = to_matrix3(&a.rotation);
+        assert_eq!(from_matrix3(&m), a.rotation);
+        assert_eq!(m[(0, 2)], a.rotation[0][2]);
     }
 
     #[test]
