@@ -16,6 +16,7 @@ use std::num::NonZeroUsize;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
+use relief_geom::nalgebra::{Matrix3, SymmetricEigen};
 use relief_geom::{dot3, sub3, DepthMap, NormalMap, Projection};
 
 use crate::from_depth::validate_projection;
@@ -57,70 +58,38 @@ pub struct PointNormals {
     pub surface_variation: Vec<f64>,
 }
 
-/// Eigen-decomposition of a symmetric 3 x 3 matrix by cyclic Jacobi
-/// rotations (Golub and Van Loan, "Matrix Computations", 4th ed., Sec. 8.5).
+/// Iteration cap of nalgebra's symmetric QR in [`symmetric_eigen3`]:
+/// relief's choice, far above the handful of implicit shifts a 3 x 3 matrix
+/// needs, so that only non-finite input can reach it.
+const EIGEN_MAX_ITERATIONS: usize = 1000;
+
+/// Eigen-decomposition of a symmetric 3 x 3 matrix: nalgebra's
+/// [`SymmetricEigen`] (Householder tridiagonalisation, then implicit
+/// symmetric QR steps with Wilkinson shifts; Golub and Van Loan, "Matrix
+/// Computations", 4th ed., Sec. 8.3), backward stable for every symmetric
+/// matrix, repeated eigenvalues included (any orthonormal basis of the
+/// eigenspace is then returned).
 ///
 /// Returns the eigenvalues in ascending order and the matching unit
 /// eigenvectors: `vectors[i]` belongs to `values[i]`, and the three form a
 /// right-handed orthonormal basis. Only `a`'s upper triangle is read.
-/// Jacobi rotations are backward stable for every symmetric matrix,
-/// including repeated eigenvalues (any orthonormal basis of the eigenspace is
-/// then returned); sweeps stop once the off-diagonal part is below 1% of a
-/// rounding unit of the norm (at most 32 sweeps; 3 x 3 matrices need about
-/// 5). Non-finite entries give non-finite results.
+/// Non-finite entries give NaN results.
 pub fn symmetric_eigen3(a: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
-    let mut m = [
-        [a[0][0], a[0][1], a[0][2]],
-        [a[0][1], a[1][1], a[1][2]],
-        [a[0][2], a[1][2], a[2][2]],
-    ];
-    // Columns of `v` are the eigenvectors.
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    // Quadratic convergence: 3 x 3 matrices need at most 5 or 6 sweeps.
-    for _sweep in 0..32 {
-        let off = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
-        let diag = m[0][0] * m[0][0] + m[1][1] * m[1][1] + m[2][2] * m[2][2];
-        // Converged (off-diagonal below 1% of a rounding unit of the norm),
-        // or NaN entries.
-        if off <= f64::EPSILON * f64::EPSILON * 1e-4 * (diag + off) || off.is_nan() {
-            break;
-        }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            let apq = m[p][q];
-            if apq == 0.0 {
-                continue;
-            }
-            let theta = (m[q][q] - m[p][p]) / (2.0 * apq);
-            // t = tan(rotation angle), the smaller root of t² + 2θt - 1 = 0.
-            let t = if theta.abs() > 1e150 {
-                0.5 / theta
-            } else {
-                theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
-            };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            m[p][p] -= t * apq;
-            m[q][q] += t * apq;
-            m[p][q] = 0.0;
-            m[q][p] = 0.0;
-            let r = 3 - p - q;
-            let (arp, arq) = (m[r][p], m[r][q]);
-            m[r][p] = c * arp - s * arq;
-            m[p][r] = m[r][p];
-            m[r][q] = s * arp + c * arq;
-            m[q][r] = m[r][q];
-            for row in &mut v {
-                let (vp, vq) = (row[p], row[q]);
-                row[p] = c * vp - s * vq;
-                row[q] = s * vp + c * vq;
-            }
-        }
+    let m = Matrix3::new(
+        a[0][0], a[0][1], a[0][2], a[0][1], a[1][1], a[1][2], a[0][2], a[1][2], a[2][2],
+    );
+    if m.iter().any(|v| !v.is_finite()) {
+        return ([f64::NAN; 3], [[f64::NAN; 3]; 3]);
     }
+    let Some(eigen) = SymmetricEigen::try_new(m, f64::EPSILON, EIGEN_MAX_ITERATIONS) else {
+        return ([f64::NAN; 3], [[f64::NAN; 3]; 3]);
+    };
     let mut order = [0usize, 1, 2];
-    order.sort_by(|&i, &j| m[i][i].total_cmp(&m[j][j]));
-    let values = order.map(|i| m[i][i]);
-    let mut vectors = order.map(|i| [v[0][i], v[1][i], v[2][i]]);
-    // A permutation may have made the basis left-handed.
+    order.sort_by(|&i, &j| eigen.eigenvalues[i].total_cmp(&eigen.eigenvalues[j]));
+    let values = order.map(|i| eigen.eigenvalues[i]);
+    let v = &eigen.eigenvectors;
+    let mut vectors = order.map(|i| [v[(0, i)], v[(1, i)], v[(2, i)]]);
+    // The basis may be left-handed (a reflection, or the permutation).
     if dot3(relief_geom::cross3(vectors[0], vectors[1]), vectors[2]) < 0.0 {
         vectors[2] = vectors[2].map(|x| -x);
     }

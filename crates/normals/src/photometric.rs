@@ -14,6 +14,7 @@
 //!    (`n . l > shadow_cos`), drop the brightest fraction again, and solve.
 
 use rayon::prelude::*;
+use relief_geom::nalgebra::Vector3;
 use relief_geom::{dot3, Grid, Mask, NormalMap};
 
 use crate::NormalsError;
@@ -215,26 +216,52 @@ fn solve_pixel(
     fit(&lit[..lit.len() - bright], dirs).or(fit(&obs[dark..k - bright.min(k - dark)], dirs))
 }
 
-/// Solves the symmetric 3 x 3 system `a x = b` by Cramer's rule.
+/// Solves the symmetric positive semi-definite 3 x 3 system `a x = b` (the
+/// normal equations `Σ l lᵀ g = Σ v l`) by nalgebra's Cholesky
+/// factorisation; `None` where it is singular: not positive definite, or
+/// `det a = Π L_ii²` at most `1e-12 (trace a)³`.
 fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |m: [[f64; 3]; 3]| {
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    };
-    let d = det(a);
-    let scale = a[0][0] + a[1][1] + a[2][2];
+    let a = relief_geom::to_matrix3(&a);
+    let scale = a.trace();
+    let chol = a.cholesky()?;
+    let det = chol.l_dirty().diagonal().product().powi(2);
     // Singular (or NaN) systems: too few independent lights at this pixel.
-    if d.is_nan() || d.abs() <= 1e-12 * scale.powi(3) {
+    if det.is_nan() || det <= 1e-12 * scale.powi(3) {
         return None;
     }
-    let mut x = [0.0; 3];
-    for c in 0..3 {
-        let mut m = a;
-        for r in 0..3 {
-            m[r][c] = b[r];
+    Some(chol.solve(&Vector3::from(b)).into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn light_system_solves_and_refuses_singular_sets() {
+        // Normal equations of the lights x, y, z and (1, 1, 1)/sqrt(3):
+        // a = I + J/3, b = a g for g = (0.2, -0.5, 0.7).
+        let s = 1.0 / 3.0;
+        let a = [[1.0 + s, s, s], [s, 1.0 + s, s], [s, s, 1.0 + s]];
+        let g = [0.2, -0.5, 0.7];
+        let b = [0, 1, 2].map(|i| dot3(a[i], g));
+        let x = solve3(a, b).unwrap();
+        assert!((0..3).all(|i| (x[i] - g[i]).abs() < 1e-15), "{x:?}");
+        // Two lights span a plane only: singular.
+        let l = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let mut a2 = [[0.0; 3]; 3];
+        for d in l {
+            for r in 0..3 {
+                for c in 0..3 {
+                    a2[r][c] += d[r] * d[c];
+                }
+            }
         }
-        x[c] = det(m) / d;
+        assert!(solve3(a2, [1.0, 1.0, 0.0]).is_none());
+        // Nearly coplanar lights (det 1e-14 of trace³ 8): singular too.
+        a2[2][2] = 1e-14;
+        assert!(solve3(a2, [1.0, 1.0, 0.0]).is_none());
+        a2[2][2] = 1e-3;
+        assert!(solve3(a2, [1.0, 1.0, 0.0]).is_some());
+        assert!(solve3([[f64::NAN; 3]; 3], [1.0; 3]).is_none());
     }
-    Some(x)
 }
