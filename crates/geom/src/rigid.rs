@@ -265,7 +265,10 @@ mod tests {
         let q = a.quaternion();
         let again = Rigid3::from_quaternion(&q, a.translation);
         for i in 0..3 {
-            assert!(close(again.rotation[i], a.rotation[i], 1e-15), "{again:?} {a:?}");
+            assert!(
+                close(again.rotation[i], a.rotation[i], 1e-15),
+                "{again:?} {a:?}"
+            );
         }
         // The quaternion of a rotation about an axis has that axis and angle.
         let (axis, angle) = q.axis_angle().unwrap();
