@@ -549,19 +549,21 @@ pub(crate) mod tests {
         assert_eq!(a.data, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
     }
 
-    /// Bytes of a `.npy` file with a given descr, order and shape and raw data.
+    /// Bytes of a `.npy` file with a given descr, order and shape and raw data:
+    /// the header written by npyz (`write_header_only`), then `data` as is,
+    /// so that a test can store dtypes and orders relief never writes.
     pub(crate) fn npy_bytes(descr: &str, fortran: bool, shape: &[usize], data: &[u8]) -> Vec<u8> {
-        let dict = format!(
-            "{{'descr': '{descr}', 'fortran_order': {}, 'shape': {}, }}",
-            if fortran { "True" } else { "False" },
-            shape_text(shape)
-        );
-        let total = (10 + dict.len() + 1).div_ceil(64) * 64;
-        let mut out = b"\x93NUMPY\x01\x00".to_vec();
-        out.extend_from_slice(&((total - 10) as u16).to_le_bytes());
-        out.extend_from_slice(dict.as_bytes());
-        out.resize(total - 1, b' ');
-        out.push(b'\n');
+        use npyz::WriterBuilder;
+        let type_str: npyz::TypeStr = descr.parse().unwrap();
+        let shape: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
+        let order = if fortran { Order::Fortran } else { Order::C };
+        let mut out = npyz::WriteOptions::new_header_only()
+            .dtype(DType::Plain(type_str))
+            .shape(&shape)
+            .order(order)
+            .writer(Vec::new())
+            .write_header_only()
+            .unwrap();
         out.extend_from_slice(data);
         out
     }
