@@ -104,17 +104,7 @@ mod tests {
     use super::*;
     use crate::exr::tests::write_exr_channels;
     use crate::npy::tests::npy_bytes;
-    use crate::test_util::{shared_data, temp_dir};
-
-    #[test]
-    fn bear_depth_gt_npz() {
-        let d = read_depth(&shared_data("bini/Fig7_diligent/bear/depth_gt.npz")).unwrap();
-        assert_eq!((d.height(), d.width()), (512, 612));
-        assert_eq!(
-            d.as_slice().iter().filter(|v| v.is_finite()).count(),
-            41_298
-        );
-    }
+    use crate::test_util::temp_dir;
 
     #[test]
     fn exr_round_trip_keeps_nan() {

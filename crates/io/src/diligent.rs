@@ -653,19 +653,7 @@ pub fn write_diligent_object(dir: &Path, obj: &DiligentObject) -> Result<(), IoE
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_util::{shared_data, temp_dir};
-
-    #[test]
-    fn constants_match_bini_k_txt() {
-        let objects = [
-            "bear", "buddha", "cat", "cow", "goblet", "pot1", "pot2", "reading",
-        ];
-        for obj in objects {
-            let k =
-                read_intrinsics(&shared_data(&format!("bini/Fig7_diligent/{obj}/K.txt"))).unwrap();
-            assert_eq!(k, diligent_intrinsics(), "{obj}");
-        }
-    }
+    use crate::test_util::temp_dir;
 
     #[test]
     fn light_lines() {

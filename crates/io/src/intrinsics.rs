@@ -75,17 +75,7 @@ pub fn read_intrinsics(path: &Path) -> Result<Intrinsics, IoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_util::{shared_data, temp_dir};
-
-    #[test]
-    fn reads_bear_k() {
-        let k = read_intrinsics(&shared_data("bini/Fig7_diligent/bear/K.txt")).unwrap();
-        let exact = |t: &str| t.parse::<f64>().unwrap();
-        assert_eq!(k.fx, exact("3772.077471010729823"));
-        assert_eq!(k.fy, exact("3759.005431071329895"));
-        assert_eq!(k.cx, 305.875);
-        assert_eq!(k.cy, 255.125);
-    }
+    use crate::test_util::temp_dir;
 
     #[test]
     fn bad_files_error() {

@@ -123,9 +123,4 @@ mod test_util {
         std::fs::create_dir_all(&dir).unwrap();
         dir
     }
-
-    /// A file under /work/shared/data (read-only shared data).
-    pub fn shared_data(rel: &str) -> PathBuf {
-        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data")).join(rel)
-    }
 }

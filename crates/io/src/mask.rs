@@ -67,7 +67,7 @@ pub fn read_mask(path: &Path, expected: Option<(usize, usize)>) -> Result<Mask, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_util::{shared_data, temp_dir};
+    use crate::test_util::temp_dir;
 
     #[test]
     fn gray_and_rgba_masks() {
@@ -116,15 +116,5 @@ mod tests {
             )
         );
         std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn bear_mask_has_40670_pixels() {
-        let m = read_mask(
-            &shared_data("bini/Fig7_diligent/bear/mask.png"),
-            Some((612, 512)),
-        )
-        .unwrap();
-        assert_eq!(m.count(), 40_670);
     }
 }

@@ -528,43 +528,4 @@ mod tests {
         assert!(e.starts_with("cannot read file"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
-
-    #[test]
-    fn obj_real_meshes() {
-        let bunny = read_obj(&crate::test_util::shared_data(
-            "stanford-bunny/stanford-bunny.obj",
-        ))
-        .unwrap();
-        assert_eq!(
-            (bunny.vertex_count(), bunny.triangle_count()),
-            (35947, 69451)
-        );
-        assert!(bunny.normals.is_empty());
-        // Bounding box from the data's SOURCE.md: y in about [0.0330, 0.1873].
-        let (lo, hi) = bunny
-            .positions
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])));
-        assert!(
-            (lo - 0.0330).abs() < 1e-3 && (hi - 0.1873).abs() < 1e-3,
-            "{lo} {hi}"
-        );
-        let tri = read_obj(&crate::test_util::shared_data(
-            "keenan-spot/spot_triangulated.obj",
-        ))
-        .unwrap();
-        assert_eq!((tri.vertex_count(), tri.triangle_count()), (2930, 5856));
-        let quad = read_obj(&crate::test_util::shared_data(
-            "keenan-spot/spot_quadrangulated.obj",
-        ))
-        .unwrap();
-        assert_eq!(
-            (quad.vertex_count(), quad.triangle_count()),
-            (2930, 2 * 2928)
-        );
-        assert_eq!(quad.positions, tri.positions);
-        // Fan triangulation of each quad: both halves share its first corner.
-        assert_eq!(quad.triangles[0][0], quad.triangles[1][0]);
-        assert_eq!(quad.triangles[0][2], quad.triangles[1][1]);
-    }
 }

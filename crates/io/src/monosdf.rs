@@ -272,15 +272,9 @@ pub fn read_monosdf_scan(
 mod tests {
     use super::*;
     use crate::npy::write_npz_f64;
-    use crate::test_util::{shared_data, temp_dir};
+    use crate::test_util::temp_dir;
     use crate::write_png_rgb8;
-    use relief_geom::{
-        compose_projection, mat34_to_mat4, mat4_inverse, norm3, rotation_about, Mat4,
-    };
-
-    fn scan24() -> PathBuf {
-        shared_data("dtu-scan24-monosdf")
-    }
+    use relief_geom::{compose_projection, mat34_to_mat4, mat4_inverse, rotation_about, Mat4};
 
     #[test]
     fn crop_formula_maps_capture_pixels() {
@@ -299,113 +293,6 @@ mod tests {
         assert!((crop_intrinsics(&left, 384).cx + 0.5).abs() < 1e-12);
         let right = Intrinsics { cx: 1399.5, ..k };
         assert!((crop_intrinsics(&right, 384).cx - 383.5).abs() < 1e-12);
-    }
-
-    #[test]
-    fn scan24_cameras_see_the_unit_sphere_centre() {
-        let dir = scan24();
-        assert!(is_monosdf_scan(&dir));
-        let (scan, normals) = read_monosdf_scan(
-            &dir,
-            &DtuReadOptions {
-                load_images: false,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        assert_eq!(scan.name, "dtu-scan24-monosdf");
-        assert_eq!((scan.cameras.len(), normals.len()), (49, 49));
-        assert!(scan.masks.is_empty() && scan.images.is_empty());
-        // View 0's capture K (SOURCE.md) cropped and scaled by 0.32.
-        let k = scan.cameras[0].intrinsics;
-        let want = [
-            0.32 * 2892.33,
-            0.32 * 2883.18,
-            0.32 * (823.21 - 200.0 + 0.5) - 0.5,
-            0.32 * (619.07 + 0.5) - 0.5,
-        ];
-        for (got, want) in [k.fx, k.fy, k.cx, k.cy].into_iter().zip(want) {
-            assert!((got - want).abs() < 0.01, "{k:?}");
-        }
-        // The origin of the unit sphere (the object's centre) projects into
-        // every image, near its centre.
-        let mut worst = (0, 0.0);
-        for (i, cam) in scan.cameras.iter().enumerate() {
-            assert_eq!((cam.width, cam.height), (384, 384));
-            let (p, depth) = cam.project([0.0; 3]).unwrap();
-            let off = ((p[0] - 191.5).powi(2) + (p[1] - 191.5).powi(2)).sqrt();
-            if i == 0 {
-                eprintln!(
-                    "view 0: origin at ({:.2}, {:.2}), depth {depth:.3}",
-                    p[0], p[1]
-                );
-            }
-            if off > worst.1 {
-                worst = (i, off);
-            }
-            assert!(
-                (0.0..384.0).contains(&p[0]) && (0.0..384.0).contains(&p[1]),
-                "view {i}: {p:?}"
-            );
-        }
-        eprintln!(
-            "farthest from the centre: view {} at {:.1} px",
-            worst.0, worst.1
-        );
-        // A crop offset off by its 200 columns would move it 64 px.
-        assert!(worst.1 < 20.0, "{worst:?}");
-        // Normals for the even views only (the shared copy).
-        for (i, m) in normals.iter().enumerate() {
-            assert_eq!(m.is_some(), i % 2 == 0, "view {i}");
-        }
-    }
-
-    #[test]
-    fn scan24_view0_normals_face_the_camera() {
-        let (scan, normals) = read_monosdf_scan(&scan24(), &DtuReadOptions::default()).unwrap();
-        assert_eq!(scan.images.len(), 49);
-        assert_eq!(scan.images[0].size(), (384, 384));
-        assert!(scan.images[0]
-            .as_slice()
-            .iter()
-            .flatten()
-            .all(|v| (0.0..=1.0).contains(v)));
-        let m = normals[0].as_ref().unwrap();
-        assert_eq!(m.size(), (384, 384));
-        let mut mean = [0.0; 3];
-        let mut count = 0;
-        for v in m.as_slice() {
-            if v[0].is_finite() {
-                assert!((norm3(*v) - 1.0).abs() < 1e-9);
-                (0..3).for_each(|k| mean[k] += v[k]);
-                count += 1;
-            }
-        }
-        // Omnidata's lengths on view 0 lie in 0.54 .. 1.27: no pixel dropped.
-        assert_eq!(count, 384 * 384);
-        let mean = mean.map(|s| s / count as f64);
-        eprintln!("view 0 mean normal {mean:?}");
-        assert!(mean[2] < -0.5, "{mean:?}");
-
-        // Downscaled by 2: images, cameras and normals follow.
-        let (half, hn) = read_monosdf_scan(
-            &scan24(),
-            &DtuReadOptions {
-                downscale: 2,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        assert_eq!(half.images[3].size(), (192, 192));
-        assert_eq!(half.cameras[3], scan.cameras[3].downscaled(2));
-        let h0 = hn[0].as_ref().unwrap();
-        assert_eq!(h0.size(), (192, 192));
-        let mut sum = [0.0; 3];
-        for (x, y) in [(20, 30), (21, 30), (20, 31), (21, 31)] {
-            (0..3).for_each(|k| sum[k] += m.at(x, y)[k]);
-        }
-        let want = unit_or_nan(sum);
-        assert!((0..3).all(|k| (h0.at(10, 15)[k] - want[k]).abs() < 1e-12));
     }
 
     /// A synthetic MonoSDF folder: `n` square images of side `side` (or

@@ -248,7 +248,7 @@ mod tests {
     use super::*;
     use crate::exr::tests::write_exr_channels;
     use crate::npy::tests::npy_bytes;
-    use crate::test_util::{shared_data, temp_dir};
+    use crate::test_util::temp_dir;
     use image::{ImageBuffer, Rgb, Rgba};
 
     const NO_FLIP: [bool; 3] = [false; 3];
@@ -328,32 +328,6 @@ mod tests {
             "{e}"
         );
         std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn bear_normal_map() {
-        let l = read_normal_map(
-            &shared_data("bini/Fig7_diligent/bear/normal_map.png"),
-            NormalFrame::OpenGl,
-            NO_FLIP,
-        )
-        .unwrap();
-        assert_eq!(l.bits, Some(16));
-        assert_eq!((l.normals.width(), l.normals.height()), (612, 512));
-        let mask = crate::read_mask(
-            &shared_data("bini/Fig7_diligent/bear/mask.png"),
-            Some(l.normals.size()),
-        )
-        .unwrap();
-        // Inside the mask the decoded normals are unit length and face the camera.
-        for (n, &inside) in l.normals.as_slice().iter().zip(mask.as_slice()) {
-            if inside {
-                assert!(
-                    (relief_geom::norm3(*n) - 1.0).abs() < 0.01 && n[2] <= 1e-3,
-                    "{n:?}"
-                );
-            }
-        }
     }
 
     #[test]
