@@ -1,5 +1,5 @@
 //! Triangle meshes as PLY (binary write; binary or ASCII read) and OBJ files
-//! (write; read of positions and faces).
+//! (write; read of positions, normals and faces).
 
 use std::io::Write;
 use std::path::Path;
@@ -207,6 +207,84 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, IoError> {
     Ok(mesh)
 }
 
+/// The 0-based index of OBJ index `i` (1-based, or negative: counted back
+/// from the `count` vertices or normals read so far) on line `lineno`.
+fn obj_index(path: &Path, lineno: usize, i: i64, count: usize, what: &str) -> Result<u32, IoError> {
+    let n = count as i64;
+    let index = if i > 0 {
+        i - 1
+    } else if i < 0 && -i <= n {
+        n + i
+    } else if i == 0 {
+        return Err(obj_error(
+            path,
+            format!("OBJ line {lineno} has {what} index 0 (indices start at 1)"),
+        ));
+    } else {
+        let whats = if what == "vertex" {
+            "vertices"
+        } else {
+            "normals"
+        };
+        return Err(obj_error(
+            path,
+            format!("OBJ line {lineno} refers to {what} {i}, but only {n} {whats} precede it"),
+        ));
+    };
+    u32::try_from(index).map_err(|_| {
+        obj_error(
+            path,
+            format!("OBJ line {lineno} has {what} index {i}, too large"),
+        )
+    })
+}
+
+/// Per-vertex normals from an OBJ's per-corner ones: the normalised mean of
+/// the normals of each vertex's corners, or none at all unless every vertex
+/// is used, every corner has a normal and no mean is zero (indices checked
+/// by the caller).
+fn vertex_normals(
+    mesh: &TriMesh,
+    file_normals: &[[f64; 3]],
+    corner_normals: &[Option<[u32; 3]>],
+) -> Vec<[f64; 3]> {
+    if file_normals.is_empty() || corner_normals.iter().any(Option::is_none) {
+        return Vec::new();
+    }
+    let mut sum = vec![[0.0f64; 3]; mesh.positions.len()];
+    let mut first: Vec<Option<u32>> = vec![None; mesh.positions.len()];
+    let mut all_same = vec![true; mesh.positions.len()];
+    for (tri, normals) in mesh.triangles.iter().zip(corner_normals) {
+        for (&v, &n) in tri.iter().zip(&normals.expect("checked")) {
+            let (v, file_n) = (v as usize, file_normals[n as usize]);
+            (0..3).for_each(|k| sum[v][k] += file_n[k]);
+            match first[v] {
+                None => first[v] = Some(n),
+                Some(f) => all_same[v] &= f == n,
+            }
+        }
+    }
+    if first.iter().any(Option::is_none) {
+        return Vec::new();
+    }
+    let normals: Option<Vec<[f64; 3]>> = sum
+        .iter()
+        .zip(&first)
+        .zip(&all_same)
+        .map(|((s, f), &same)| {
+            // One normal for the vertex: the file's, not a sum of copies.
+            let v = if same {
+                file_normals[f.expect("checked") as usize]
+            } else {
+                *s
+            };
+            let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            (len > 0.0 && len.is_finite()).then(|| v.map(|c| c / len))
+        })
+        .collect();
+    normals.unwrap_or_default()
+}
+
 /// An OBJ problem as an [`IoError`]. `IoError` has no OBJ variant yet, so OBJ
 /// errors travel as [`IoError::Ply`] (the mesh-file variant); every message
 /// starts with "OBJ" and names the line.
@@ -218,16 +296,22 @@ fn obj_error(path: &Path, problem: String) -> IoError {
 }
 
 /// Reads a Wavefront OBJ mesh: `v x y z` lines (extra values such as `w` or
-/// vertex colours are ignored) and `f` lines whose corners are `v`, `v/vt`,
-/// `v//vn` or `v/vt/vn`, with 1-based indices or negative ones counted back
-/// from the last vertex read so far. Polygons are fan-triangulated
+/// vertex colours are ignored), `vn x y z` normals and `f` lines whose corners
+/// are `v`, `v/vt`, `v//vn` or `v/vt/vn`, with 1-based indices or negative
+/// ones counted back from the last vertex (normal) read so far. Vertices keep
+/// the file's order, unused ones included. Polygons are fan-triangulated
 /// (`f a b c d` gives `[a, b, c]` and `[a, c, d]`). Texture coordinates,
-/// `vn` normals (the mesh's normals are left empty), groups, materials,
-/// lines and other statements are ignored.
+/// groups, materials, lines and other statements are ignored.
 ///
-/// A malformed `v` or `f` line, an index of 0 or past the vertices, and a file
-/// without vertices or faces are errors; the message names the line number
-/// (1-based) and ends with the file's path.
+/// Normals: OBJ gives one per face corner, [`TriMesh`] one per vertex. When
+/// every vertex is used by a face corner and every corner names a `vn`, each
+/// vertex gets the normalised mean of its corners' normals (the file's normal,
+/// normalised, where all its corners name the same); otherwise, or where a
+/// mean is zero, the mesh's normals are left empty.
+///
+/// A malformed `v`, `vn` or `f` line, an index of 0 or past the vertices
+/// (normals), and a file without vertices or faces are errors; the message
+/// names the line number (1-based) and ends with the file's path.
 pub fn read_obj(path: &Path) -> Result<TriMesh, IoError> {
     let bytes = read_bytes(path)?;
     let text = String::from_utf8_lossy(&bytes);
@@ -235,7 +319,12 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, IoError> {
     // The largest positive index and its line, checked once all vertices are
     // known (OBJ readers commonly accept forward references).
     let mut max_index: Option<(u64, usize)> = None;
+    let mut max_normal: Option<(u64, usize)> = None;
     let mut polygon: Vec<u32> = Vec::new();
+    // `vn` lines, and each triangle's corner normals (None: a corner without).
+    let mut file_normals: Vec<[f64; 3]> = Vec::new();
+    let mut corner_normals: Vec<Option<[u32; 3]>> = Vec::new();
+    let mut polygon_normals: Vec<Option<u32>> = Vec::new();
     for (lineno, line) in text.lines().enumerate() {
         let lineno = lineno + 1;
         let line = line.split('#').next().unwrap_or("");
@@ -261,8 +350,23 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, IoError> {
                 }
                 mesh.positions.push(p);
             }
+            Some("vn") => {
+                let mut n = [0.0; 3];
+                for c in &mut n {
+                    *c = words
+                        .next()
+                        .ok_or_else(|| malformed("a normal needs x, y and z"))?
+                        .parse::<f64>()
+                        .map_err(|_| malformed("a normal component is not a number"))?;
+                }
+                if words.next().is_some() {
+                    return Err(malformed("a normal has more than x, y and z"));
+                }
+                file_normals.push(n);
+            }
             Some("f") => {
                 polygon.clear();
+                polygon_normals.clear();
                 for corner in words {
                     let mut parts = corner.split('/');
                     let v = parts.next().unwrap_or("");
@@ -277,33 +381,22 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, IoError> {
                     let i: i64 = v
                         .parse()
                         .map_err(|_| malformed("a vertex index is not an integer"))?;
-                    let n = mesh.positions.len() as i64;
-                    let index = if i > 0 {
-                        i - 1
-                    } else if i < 0 && -i <= n {
-                        n + i
-                    } else if i == 0 {
-                        return Err(obj_error(
-                            path,
-                            format!("OBJ line {lineno} has vertex index 0 (indices start at 1)"),
-                        ));
-                    } else {
-                        return Err(obj_error(
-                            path,
-                            format!(
-                                "OBJ line {lineno} refers to vertex {i}, but only {n} vertices precede it"
-                            ),
-                        ));
-                    };
-                    let index = u32::try_from(index).map_err(|_| {
-                        obj_error(
-                            path,
-                            format!("OBJ line {lineno} has vertex index {i}, too large"),
-                        )
-                    })?;
+                    let index = obj_index(path, lineno, i, mesh.positions.len(), "vertex")?;
                     if max_index.is_none_or(|(m, _)| u64::from(index) > m) {
                         max_index = Some((u64::from(index), lineno));
                     }
+                    let normal = match rest.get(1).filter(|r| !r.is_empty()) {
+                        None => None,
+                        Some(r) => {
+                            let i: i64 = r.parse().expect("checked above");
+                            let index = obj_index(path, lineno, i, file_normals.len(), "normal")?;
+                            if max_normal.is_none_or(|(m, _)| u64::from(index) > m) {
+                                max_normal = Some((u64::from(index), lineno));
+                            }
+                            Some(index)
+                        }
+                    };
+                    polygon_normals.push(normal);
                     polygon.push(index);
                 }
                 if polygon.len() < 3 {
@@ -312,6 +405,12 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, IoError> {
                 for k in 1..polygon.len() - 1 {
                     mesh.triangles
                         .push([polygon[0], polygon[k], polygon[k + 1]]);
+                    let (a, b, c) = (
+                        polygon_normals[0],
+                        polygon_normals[k],
+                        polygon_normals[k + 1],
+                    );
+                    corner_normals.push(a.zip(b).zip(c).map(|((a, b), c)| [a, b, c]));
                 }
             }
             _ => {}
@@ -327,6 +426,17 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, IoError> {
             ),
         ));
     }
+    let nn = file_normals.len() as u64;
+    if let Some((m, lineno)) = max_normal.filter(|&(m, _)| m >= nn) {
+        return Err(obj_error(
+            path,
+            format!(
+                "OBJ line {lineno} refers to normal {}, but the file has {nn} normals",
+                m + 1
+            ),
+        ));
+    }
+    mesh.normals = vertex_normals(&mesh, &file_normals, &corner_normals);
     if mesh.positions.is_empty() || mesh.triangles.is_empty() {
         return Err(obj_error(
             path,
@@ -472,6 +582,75 @@ mod tests {
         let back_path = dir.join("back.obj");
         write_obj(&back_path, &m).unwrap();
         assert_eq!(read_obj(&back_path).unwrap(), m);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn obj_vn_normals_become_vertex_normals() {
+        let dir = temp_dir("obj-vn");
+        // write_obj's `f a//a` corners: the normals come back as written.
+        let path = dir.join("round.obj");
+        let mesh = sample_mesh();
+        write_obj(&path, &mesh).unwrap();
+        assert_eq!(read_obj(&path).unwrap(), mesh);
+        // Vertex 0 is used with normals 1 and 2 (the mean of (0, 0, 1) and
+        // (1, 0, 0) normalised), the others with one each; a non-unit file
+        // normal is normalised.
+        std::fs::write(
+            &path,
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvn 0 0 1\nvn 1 0 0\nvn 0 0 2\n\
+             f 1//1 2//1 3//3\nf 1//2 4//2 2//-3\n",
+        )
+        .unwrap();
+        let m = read_obj(&path).unwrap();
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        assert_eq!(m.normals.len(), 4);
+        assert!((0..3).all(|k| (m.normals[0][k] - [h, 0.0, h][k]).abs() < 1e-15));
+        assert_eq!(m.normals[1], [0.0, 0.0, 1.0]); // normals 1 and -3 are one line
+        assert_eq!(m.normals[2], [0.0, 0.0, 1.0]);
+        assert_eq!(m.normals[3], [1.0, 0.0, 0.0]);
+        // An unused vertex, or opposite normals that cancel: no normals.
+        for text in [
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\nvn 0 0 1\nf 1//1 2//1 3//1\n",
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvn 0 0 1\nvn 0 0 -1\n\
+             f 1//1 2//1 3//1\nf 2//2 4//2 3//2\n",
+        ] {
+            std::fs::write(&path, text).unwrap();
+            let m = read_obj(&path).unwrap();
+            assert!(m.normals.is_empty() && !m.triangles.is_empty(), "{text:?}");
+        }
+        // Bad normals name their line.
+        for (text, start) in [
+            (
+                "v 0 0 0\nvn 0 1\n",
+                "OBJ line 2 is malformed (a normal needs x, y and z",
+            ),
+            (
+                "vn 0 0 1 1\n",
+                "OBJ line 1 is malformed (a normal has more than",
+            ),
+            (
+                "vn 0 z 1\n",
+                "OBJ line 1 is malformed (a normal component is not",
+            ),
+            (
+                "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//0 3//1\n",
+                "OBJ line 5 has normal index 0",
+            ),
+            (
+                "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//-2 3//1\n",
+                "OBJ line 5 refers to normal -2, but only 1 normals precede it",
+            ),
+            (
+                "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//2 3//1\n",
+                "OBJ line 5 refers to normal 2, but the file has 1 normals",
+            ),
+        ] {
+            std::fs::write(&path, text).unwrap();
+            let e = read_obj(&path).unwrap_err().to_string();
+            assert!(e.starts_with(start), "{text:?}: {e}");
+            assert!(e.ends_with(&path.display().to_string()), "{e}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
