@@ -77,6 +77,15 @@ pub enum IoError {
         /// The file.
         path: PathBuf,
     },
+    /// A glTF file is corrupt, truncated, refers to missing buffers or holds
+    /// no triangles.
+    #[error("{problem}: {}", .path.display())]
+    Gltf {
+        /// The problem, starting with "glTF".
+        problem: String,
+        /// The file.
+        path: PathBuf,
+    },
     /// An intrinsics text file does not hold a usable 3 x 3 camera matrix.
     #[error("{problem}: {}", .path.display())]
     Intrinsics {
@@ -163,6 +172,7 @@ impl IoError {
             | IoError::Exr { path, .. }
             | IoError::Npy { path, .. }
             | IoError::Ply { path, .. }
+            | IoError::Gltf { path, .. }
             | IoError::Intrinsics { path, .. }
             | IoError::MaskSize { path, .. }
             | IoError::Mat { path, .. }

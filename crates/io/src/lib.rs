@@ -1,5 +1,6 @@
 //! Reading and writing relief's files: normal maps (PNG, OpenEXR, NumPy),
-//! masks, intrinsics, depth maps, preview images and meshes (PLY, OBJ).
+//! masks, intrinsics, depth maps, preview images and meshes (PLY, OBJ, glTF:
+//! [`read_mesh`] picks the reader by extension).
 //!
 //! This crate is pure file I/O; all computation lives elsewhere. Normals are
 //! converted on reading to relief's camera frame (OpenCV: x right, y down,
@@ -54,7 +55,7 @@ mod dtu_eval;
 mod dtu_write;
 mod error;
 mod exr;
-mod gltf;
+mod gltf_files;
 mod intrinsics;
 mod mask;
 mod mat;
@@ -82,12 +83,12 @@ pub use dtu_eval::{read_dtu_eval, write_dtu_eval, DtuEvalFiles, DtuEvalPaths};
 pub use dtu_write::write_dtu_scan_idr;
 pub use error::IoError;
 pub use exr::{write_depth_exr, write_normals_exr};
-pub use gltf::write_glb;
+pub use gltf_files::{read_gltf, write_glb};
 pub use intrinsics::read_intrinsics;
 pub use mask::read_mask;
 pub use mat::{read_mat_array, write_mat_v5, write_mat_v5_vars, MatArray, MatData};
 pub use mesh_files::read_obj;
-pub use mesh_files::{read_ply, write_obj, write_ply};
+pub use mesh_files::{read_mesh, read_ply, write_obj, write_ply};
 pub use monosdf::{
     is_monosdf_scan, read_monosdf_scan, MONOSDF_CAPTURE_HEIGHT, MONOSDF_CAPTURE_WIDTH,
     MONOSDF_NORMAL_LENGTH_RANGE,

@@ -157,6 +157,9 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, IoError> {
         };
         if is_vertex {
             mesh.positions.reserve(cap(element.count));
+            if nxyz.is_some() {
+                mesh.normals.reserve(cap(element.count));
+            }
         }
         for record in 0..element.count {
             let truncated = || {
@@ -283,6 +286,23 @@ fn vertex_normals(
         })
         .collect();
     normals.unwrap_or_default()
+}
+
+/// Reads a triangle mesh by its extension (case-insensitive): `.obj`
+/// ([`read_obj`]), `.ply` ([`read_ply`]), `.glb` or `.gltf`
+/// ([`crate::read_gltf`]). Coordinates are the file's own.
+pub fn read_mesh(path: &Path) -> Result<TriMesh, IoError> {
+    match crate::error::extension_lower(path).as_str() {
+        "obj" => read_obj(path),
+        "ply" => read_ply(path),
+        "glb" | "gltf" => crate::read_gltf(path),
+        _ => Err(IoError::Unsupported {
+            what: "mesh",
+            extension: crate::error::extension_raw(path),
+            expected: ".obj, .ply, .glb or .gltf",
+            path: path.to_path_buf(),
+        }),
+    }
 }
 
 /// An OBJ problem as an [`IoError`]. `IoError` has no OBJ variant yet, so OBJ

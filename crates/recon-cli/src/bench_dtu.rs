@@ -26,7 +26,7 @@ const OPEN3D_EXTRACT_SECONDS: f64 = 0.5;
 /// Options of `recon bench dtu`.
 #[derive(Args, Debug)]
 pub struct BenchDtuArgs {
-    /// The object (OBJ); without it a sphere.
+    /// The object (.obj, .ply, .glb or .gltf); without it a sphere.
     #[arg(long)]
     pub mesh: Option<PathBuf>,
     /// Image width of the scene.
@@ -54,7 +54,7 @@ impl BenchDtuArgs {
             rayon::current_num_threads()
         );
         let mesh = match &self.mesh {
-            Some(p) => relief_io::read_obj(p)?,
+            Some(p) => relief_io::read_mesh(p)?,
             None => sphere_by_marching_cubes(1.0, 48)?,
         };
         let t = Instant::now();

@@ -33,9 +33,9 @@ impl EvalCommand {
 /// Options of `recon eval chamfer`.
 #[derive(Args, Debug)]
 pub struct ChamferArgs {
-    /// Prediction: a PLY or OBJ point cloud (no faces) or mesh.
+    /// Prediction: a PLY or OBJ point cloud (no faces), or a PLY, OBJ or glTF mesh.
     pub pred: PathBuf,
-    /// Ground truth: a PLY or OBJ point cloud or mesh.
+    /// Ground truth: a PLY or OBJ point cloud, or a PLY, OBJ or glTF mesh.
     pub gt: PathBuf,
     /// F-score threshold, in the files' units.
     #[arg(long, default_value_t = 0.01)]
@@ -51,20 +51,9 @@ pub struct ChamferArgs {
     pub json: bool,
 }
 
-/// Reads a PLY or OBJ file as a mesh (a point cloud has no triangles).
+/// Reads a PLY, OBJ or glTF file as a mesh (a point cloud has no triangles).
 pub fn read_geometry(path: &Path) -> Result<TriMesh> {
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    Ok(match ext.as_str() {
-        "ply" => relief_io::read_ply(path)?,
-        "obj" => relief_io::read_obj(path)?,
-        _ => bail!(
-            "unsupported geometry file type {ext:?} (expected .ply or .obj): {}",
-            path.display()
-        ),
-    })
+    Ok(relief_io::read_mesh(path)?)
 }
 
 /// The points a file contributes: a mesh's area-uniform samples, a cloud's points.

@@ -33,7 +33,7 @@ pub enum LimitArg {
 /// Options of `recon eval dtu`.
 #[derive(Args, Debug)]
 pub struct EvalDtuArgs {
-    /// The mesh to evaluate (PLY or OBJ).
+    /// The mesh to evaluate (PLY, OBJ or glTF).
     pub mesh: PathBuf,
     /// DTU scan number.
     #[arg(long)]

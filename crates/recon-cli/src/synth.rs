@@ -1,5 +1,5 @@
 //! `recon synth diligent`: DiLiGenT-style photometric-stereo objects made
-//! from OBJ meshes or analytic surfaces, written in the DiLiGenT layout with
+//! from meshes (OBJ, PLY, glTF) or analytic surfaces, written in the DiLiGenT layout with
 //! ground-truth normals and depth.
 
 use std::path::PathBuf;
@@ -53,7 +53,7 @@ pub struct SynthDiligentArgs {
     /// Output folder; one `<name>PNG/` object folder is written per mesh and surface.
     #[arg(long, short = 'o')]
     pub output: PathBuf,
-    /// OBJ meshes to render (y up, like the Stanford bunny and Spot), each fitted to the view at 1500 mm.
+    /// Meshes to render, .obj, .ply, .glb or .gltf (y up, like the Stanford bunny, Spot and glTF files), each fitted to the view at 1500 mm.
     #[arg(long)]
     pub mesh: Vec<PathBuf>,
     /// Analytic surfaces to render.
@@ -144,7 +144,7 @@ impl SynthDiligentArgs {
             Shading::Smooth
         };
         for path in &self.mesh {
-            let mesh = relief_io::read_obj(path)?;
+            let mesh = relief_io::read_mesh(path)?;
             let pose = fit_to_view(
                 &mesh,
                 &k,

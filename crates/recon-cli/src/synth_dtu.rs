@@ -18,7 +18,7 @@ pub struct SynthDtuArgs {
     /// Output folder: OUT/scanN/ (image/, mask/, cameras.npz, depth/ (unit-sphere frame), normal/ (GT), normal_pred/, object_mm.ply) and OUT/Points/, OUT/ObsMask/.
     #[arg(long, short = 'o')]
     pub output: PathBuf,
-    /// The object (OBJ, y up); without it a sphere.
+    /// The object (.obj, .ply, .glb or .gltf, y up); without it a sphere.
     #[arg(long)]
     pub mesh: Option<PathBuf>,
     /// Scan number used in the file names.
@@ -118,7 +118,7 @@ impl SynthDtuArgs {
             }
         }
         let mesh = match &self.mesh {
-            Some(p) => relief_io::read_obj(p)?,
+            Some(p) => relief_io::read_mesh(p)?,
             None => relief_mesh::sphere_by_marching_cubes(1.0, 48)?,
         };
         let params = DtuSceneParams {

@@ -313,3 +313,84 @@ fn bad_inputs_are_clear_errors_and_write_nothing() {
     });
     assert!(e.contains("7.3") && e.contains("Normal_gt.mat"), "{e}");
 }
+
+/// Every file under `dir`, relative, sorted.
+fn files_under(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let p = entry.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn synth_mesh_reads_gltf_as_it_reads_the_same_obj() {
+    // Spot written as binary glTF by relief's writer, with the OBJ's y-up
+    // coordinates as the file's: write_glb turns (x, y, z) into
+    // (x, -y, -z), so it is given the OBJ's vertices turned so already.
+    let obj = shared("data/keenan-spot/spot_triangulated.obj");
+    let spot = relief_io::read_obj(&obj).unwrap();
+    let turned = relief_geom::TriMesh {
+        positions: spot
+            .positions
+            .iter()
+            .map(|p| [p[0], -p[1], -p[2]])
+            .collect(),
+        ..spot.clone()
+    };
+    let meshes = Scratch::new("gltf-mesh");
+    let glb = meshes.0.join("spot_triangulated.glb");
+    relief_io::write_glb(&glb, &turned).unwrap();
+    let read = relief_io::read_mesh(&glb).unwrap();
+    assert_eq!(read.triangles, spot.triangles);
+    for (a, b) in read.positions.iter().zip(&spot.positions) {
+        // f32 in the file.
+        assert!((0..3).all(|k| (a[k] - b[k]).abs() <= 1e-6 * b[k].abs().max(1.0)));
+    }
+    let from_obj = Scratch::new("synth-obj");
+    let from_glb = Scratch::new("synth-glb");
+    for (dir, mesh) in [(&from_obj, &obj), (&from_glb, &glb)] {
+        ok(recon(&[
+            "synth",
+            "diligent",
+            "-o",
+            s(&dir.0),
+            "--mesh",
+            s(mesh),
+            "--downscale",
+            "8",
+        ]));
+    }
+    let files = files_under(&from_obj.0);
+    assert_eq!(files, files_under(&from_glb.0));
+    assert!(
+        files.iter().any(|f| f.ends_with("Normal_gt.mat")),
+        "{files:?}"
+    );
+    // The renders agree to f32 rounding of the vertices: same mask, normals
+    // within 1e-4 (the MAT file holds f64).
+    let mask = |d: &Path| std::fs::read(d.join("spot_triangulatedPNG/mask.png")).unwrap();
+    assert_eq!(mask(&from_obj.0), mask(&from_glb.0));
+    let normals = |d: &Path| {
+        relief_io::read_mat_array(&d.join("spot_triangulatedPNG/Normal_gt.mat"), None)
+            .unwrap()
+            .data
+    };
+    let (a, b) = (normals(&from_obj.0), normals(&from_glb.0));
+    assert_eq!(a.len(), b.len());
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-4, "largest normal difference {worst}");
+}
