@@ -172,17 +172,16 @@ pub fn read_gltf(path: &Path) -> Result<TriMesh, IoError> {
     let bytes = read_bytes(path)?;
     no_panic(
         || {
-            let gltf = gltf::Gltf::from_slice(&bytes)
+            let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes)
                 .map_err(|e| gltf_error(path, format!("glTF file is invalid or corrupt ({e})")))?;
-            let buffers = load_buffers(&gltf.document, gltf.blob.clone(), path)?;
+            let buffers = load_buffers(&document, blob, path)?;
             let mut placed: Vec<(gltf::Mesh<'_>, Mat)> = Vec::new();
-            let scene = gltf
-                .document
+            let scene = document
                 .default_scene()
-                .or_else(|| gltf.document.scenes().next());
+                .or_else(|| document.scenes().next());
             match scene {
                 Some(scene) => {
-                    let node_count = gltf.document.nodes().len();
+                    let node_count = document.nodes().len();
                     // (node, parent transform, depth): a depth past the node
                     // count means the hierarchy has a cycle.
                     let mut stack: Vec<(gltf::Node<'_>, Mat, usize)> =
@@ -199,7 +198,7 @@ pub fn read_gltf(path: &Path) -> Result<TriMesh, IoError> {
                         stack.extend(node.children().map(|c| (c, world, depth + 1)));
                     }
                 }
-                None => placed.extend(gltf.document.meshes().map(|m| (m, IDENTITY))),
+                None => placed.extend(document.meshes().map(|m| (m, IDENTITY))),
             }
             merge_primitives(&placed, &buffers, path)
         },
