@@ -30,6 +30,7 @@ mod resample;
 mod rigid;
 mod rng;
 mod trimesh;
+mod union_find;
 mod voxel_mask;
 
 pub use camera::{Intrinsics, Projection};
@@ -49,6 +50,7 @@ pub use rigid::{
 };
 pub use rng::{mix64, stream_key, SplitMix64};
 pub use trimesh::{area_weighted_normals, TriMesh};
+pub use union_find::UnionFind;
 pub use voxel_mask::VoxelMask;
 
 /// A map of unit normals in the camera frame (see crate docs); NaN where unknown.

@@ -1,42 +1,6 @@
 //! Connected components of a triangle mesh and a check of its topology.
 
-use relief_geom::{cross3, sub3, TriMesh};
-
-/// Union-find over vertices with path halving and union by size.
-struct DisjointSets {
-    parent: Vec<u32>,
-    size: Vec<u32>,
-}
-
-impl DisjointSets {
-    fn new(n: usize) -> Self {
-        Self {
-            parent: (0..n as u32).collect(),
-            size: vec![1; n],
-        }
-    }
-
-    fn find(&mut self, mut x: u32) -> u32 {
-        while self.parent[x as usize] != x {
-            let grand = self.parent[self.parent[x as usize] as usize];
-            self.parent[x as usize] = grand;
-            x = grand;
-        }
-        x
-    }
-
-    fn union(&mut self, a: u32, b: u32) {
-        let (mut a, mut b) = (self.find(a), self.find(b));
-        if a == b {
-            return;
-        }
-        if self.size[a as usize] < self.size[b as usize] {
-            std::mem::swap(&mut a, &mut b);
-        }
-        self.parent[b as usize] = a;
-        self.size[a as usize] += self.size[b as usize];
-    }
-}
+use relief_geom::{cross3, sub3, TriMesh, UnionFind};
 
 /// Labels the connected components of `mesh`: two triangles are connected when
 /// they share a vertex (index), directly or through other triangles.
@@ -47,7 +11,7 @@ impl DisjointSets {
 /// # Panics
 /// If a triangle refers to a vertex index past `mesh.positions`.
 pub fn connected_components(mesh: &TriMesh) -> (Vec<u32>, usize) {
-    let mut sets = DisjointSets::new(mesh.positions.len());
+    let mut sets = UnionFind::new(mesh.positions.len());
     for &[a, b, c] in &mesh.triangles {
         sets.union(a, b);
         sets.union(a, c);

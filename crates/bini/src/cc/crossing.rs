@@ -10,9 +10,9 @@
 //! operation, so the results are bit-identical to evaluating on `u`.
 
 use super::edges::{Edges, NO_EDGE};
-use super::graph::UnionFind;
 use super::{outlier_factor, sigmoid, PAR_MIN, SUSPECT_WEIGHT};
 use rayon::prelude::*;
+use relief_geom::UnionFind;
 
 /// One endpoint's far-side edge (the edge on the other side of that
 /// endpoint, along the same line), for the bilateral weight.

@@ -1,5 +1,5 @@
-//! Graph helpers for continuous-components integration: union-find, the
-//! weighted graph Laplacian in compressed rows, and Jacobi CG on it (the
+//! Graph helpers for continuous-components integration: the weighted graph
+//! Laplacian in compressed rows, and Jacobi CG on it (the
 //! multigrid preconditioner is in [`super::multigrid`]).
 
 use rayon::prelude::*;
@@ -9,61 +9,6 @@ use crate::pcg::{self, CgWork, Operator};
 /// Rows per task of the two-thread vector work, and the fixed chunk of its
 /// sums (the same result on any number of threads).
 pub(super) const VEC_CHUNK: usize = 4096;
-
-/// Disjoint sets with path halving and union by size.
-pub(crate) struct UnionFind {
-    parent: Vec<u32>,
-    size: Vec<u32>,
-}
-
-impl UnionFind {
-    pub fn new(n: usize) -> Self {
-        Self {
-            parent: (0..n as u32).collect(),
-            size: vec![1; n],
-        }
-    }
-
-    pub fn find(&mut self, mut x: u32) -> u32 {
-        while self.parent[x as usize] != x {
-            let p = self.parent[x as usize];
-            self.parent[x as usize] = self.parent[p as usize];
-            x = self.parent[x as usize];
-        }
-        x
-    }
-
-    /// Joins the sets of `a` and `b`; true when they were different.
-    pub fn union(&mut self, a: u32, b: u32) -> bool {
-        let (mut ra, mut rb) = (self.find(a), self.find(b));
-        if ra == rb {
-            return false;
-        }
-        if self.size[ra as usize] < self.size[rb as usize] {
-            std::mem::swap(&mut ra, &mut rb);
-        }
-        self.parent[rb as usize] = ra;
-        self.size[ra as usize] += self.size[rb as usize];
-        true
-    }
-
-    /// Dense labels `0..count` per element, in order of first appearance.
-    pub fn labels(&mut self) -> (Vec<u32>, usize) {
-        let n = self.parent.len();
-        let mut root_label = vec![u32::MAX; n];
-        let mut labels = vec![0u32; n];
-        let mut count = 0u32;
-        for i in 0..n {
-            let r = self.find(i as u32) as usize;
-            if root_label[r] == u32::MAX {
-                root_label[r] = count;
-                count += 1;
-            }
-            labels[i] = root_label[r];
-        }
-        (labels, count as usize)
-    }
-}
 
 /// A symmetric matrix `A = diag - sum_pairs w (e_i e_j' + e_j e_i')`: a
 /// weighted graph Laplacian plus whatever the caller adds on the diagonal.
@@ -391,18 +336,6 @@ pub(super) fn row_dot_from<C: ColumnIndex>(
 mod tests {
     use super::test_support::*;
     use super::*;
-
-    #[test]
-    fn union_find_labels() {
-        let mut uf = UnionFind::new(6);
-        assert!(uf.union(0, 2));
-        assert!(uf.union(4, 2));
-        assert!(!uf.union(0, 4));
-        assert!(uf.union(1, 5));
-        let (labels, count) = uf.labels();
-        assert_eq!(count, 3);
-        assert_eq!(labels, vec![0, 1, 0, 2, 0, 1]);
-    }
 
     #[test]
     fn cg_solves_a_path_laplacian_up_to_its_gauge() {

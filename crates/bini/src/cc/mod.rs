@@ -46,12 +46,12 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection};
+use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection, UnionFind};
 
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
 use crossing::{after_merge, boruvka, consensus, crossing_edges, gather, picks, Pairs};
 use edges::{Edges, NO_EDGE};
-use graph::{add_gauge_ridge, cg, gauge_ridge, GraphSystem, UnionFind};
+use graph::{add_gauge_ridge, cg, gauge_ridge, GraphSystem};
 use multigrid::{mg_cg, mg_cg_csr, mg_cg_strength};
 
 /// Parameters of continuous-components integration; `Default` gives the
