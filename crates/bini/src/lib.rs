@@ -49,6 +49,7 @@
 mod amg;
 pub mod baselines;
 mod cc;
+mod csr;
 mod direct;
 mod domain;
 mod exact;

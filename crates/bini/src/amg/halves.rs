@@ -49,7 +49,7 @@ impl Halves {
         let mut reach = [(usize::MAX, 0usize); 2];
         for (i, bi) in is_boundary.iter_mut().enumerate() {
             let h = usize::from(i >= split);
-            for k in m.ptr[i]..m.ptr[i + 1] {
+            for k in m.row(i) {
                 let j = m.col[k] as usize;
                 if (j >= split) != (h == 1) {
                     *bi = true;
@@ -64,7 +64,7 @@ impl Halves {
         let old = [vec![0.0; halo[0].len()], vec![0.0; halo[1].len()]];
         Some(Self {
             n,
-            nnz: m.ptr[n],
+            nnz: m.ptr[n] as usize,
             split,
             is_boundary,
             boundary,
@@ -78,7 +78,7 @@ impl Halves {
     fn check(&self, m: &Rows<'_>, x: &[f64], r: &[f64]) {
         let n = self.n;
         assert!(x.len() == n && r.len() == n && m.ptr.len() == n + 1 && m.mid.len() == n);
-        assert!(m.ptr[n] == self.nnz && self.is_boundary.len() == n);
+        assert!(m.ptr[n] as usize == self.nnz && self.is_boundary.len() == n);
         assert!(m.b.len() == n && m.inv.len() == n && m.diag.len() == n);
     }
 
@@ -104,7 +104,7 @@ impl Halves {
             if i < s {
                 continue;
             }
-            for k in m.ptr[i]..m.mid[i] {
+            for k in m.lower(i) {
                 let j = m.col[k] as usize;
                 if j < s {
                     r[i] -= m.val[k] * x[j];
@@ -147,7 +147,7 @@ impl Halves {
                 let i = i as usize;
                 let h = usize::from(i >= s);
                 let (old, start) = (&self.old[h], self.halo[h].start);
-                for k in m.ptr[i]..m.ptr[i + 1] {
+                for k in m.row(i) {
                     let j = m.col[k] as usize;
                     if (j >= s) != (h == 1) {
                         r[i] -= m.val[k] * (x[j] - old[j - start]);
@@ -213,7 +213,7 @@ fn forward_half(
     let off = rows.start;
     assert!(x.len() == rows.len() && r.len() == rows.len());
     for i in rows {
-        let (k0, k1) = (m.ptr[i], m.mid[i]);
+        let (k0, k1) = (m.ptr[i] as usize, m.mid[i] as usize);
         // Lower entries are below i; in the second half they may lie in the first.
         let cross = is_boundary[i] && off > 0;
         if !is_boundary[i] {
@@ -264,7 +264,7 @@ fn backward_half(
     assert!(x.len() == rows.len() && r.len() == rows.len());
     let own = |j: usize| j >= off && j < end;
     for i in rows.rev() {
-        let (k0, k1) = (m.ptr[i], m.ptr[i + 1]);
+        let (k0, k1) = (m.ptr[i] as usize, m.ptr[i + 1] as usize);
         let cross = is_boundary[i];
         if !cross {
             // SAFETY: as in `forward_half`: all of this row's entries lie in
@@ -275,7 +275,7 @@ fn backward_half(
                 if residual {
                     let delta = xi - *x.get_unchecked(i - off);
                     *r.get_unchecked_mut(i - off) = v - *m.diag.get_unchecked(i) * xi;
-                    own_scatter(m, *m.mid.get_unchecked(i)..k1, r, off, delta);
+                    own_scatter(m, *m.mid.get_unchecked(i) as usize..k1, r, off, delta);
                 }
                 *x.get_unchecked_mut(i - off) = xi;
             }
@@ -295,7 +295,7 @@ fn backward_half(
         if residual {
             let delta = xi - x[i - off];
             r[i - off] = v - m.diag[i] * xi;
-            for k in m.mid[i]..k1 {
+            for k in m.mid[i] as usize..k1 {
                 let j = m.col[k] as usize;
                 if !cross || own(j) {
                     r[j - off] -= m.val[k] * delta;
@@ -308,13 +308,13 @@ fn backward_half(
 
 #[cfg(test)]
 mod tests {
-    use super::super::{galerkin, Csr};
+    use super::super::{galerkin, Level};
     use super::HALVES_MIN_ROWS;
 
     /// A w x h grid Laplacian with couplings spread over six orders of
     /// magnitude plus a small diagonal, as a level built by `galerkin` (one
     /// aggregate per node), and a deterministic pseudo-random vector.
-    fn grid_level(w: usize, h: usize) -> (Csr, impl Fn(usize) -> f64) {
+    fn grid_level(w: usize, h: usize) -> (Level, impl Fn(usize) -> f64) {
         let hash = |i: usize| {
             let mut z = (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5851_f42d;
             z ^= z >> 29;
@@ -347,11 +347,11 @@ mod tests {
         (galerkin(n, &diag, &agg, n, row, None), hash)
     }
 
-    fn residual(level: &Csr) -> Vec<f64> {
-        (0..level.n)
+    fn residual(level: &Level) -> Vec<f64> {
+        (0..level.n())
             .map(|i| {
-                let mut v = level.b[i] - level.diag[i] * level.x[i];
-                level.row(i, &mut |j, a| v -= a * level.x[j]);
+                let mut v = level.b[i] - level.a.diag[i] * level.x[i];
+                level.a.each_in_row(i, &mut |j, a| v -= a * level.x[j]);
                 v
             })
             .collect()
@@ -374,9 +374,9 @@ mod tests {
     #[test]
     fn two_half_sweeps_leave_the_true_residual_on_one_and_two_threads() {
         let (mut level, hash) = grid_level(120, 90);
-        assert!(level.n >= HALVES_MIN_ROWS && level.halves.is_some());
-        let b: Vec<f64> = (0..level.n).map(|i| hash(i + 1) - 0.5).collect();
-        let x0: Vec<f64> = (0..level.n).map(|i| hash(i + 99_999) - 0.5).collect();
+        assert!(level.n() >= HALVES_MIN_ROWS && level.halves.is_some());
+        let b: Vec<f64> = (0..level.n()).map(|i| hash(i + 1) - 0.5).collect();
+        let x0: Vec<f64> = (0..level.n()).map(|i| hash(i + 99_999) - 0.5).collect();
         let mut runs = Vec::new();
         for parallel in [false, true] {
             level.parallel = parallel;
@@ -399,7 +399,7 @@ mod tests {
 
     /// `|v'F u - u'B v|` relative, for the forward (F) and backward (B)
     /// sweeps from zero of `level`.
-    pub(super) fn transpose_gap(level: &mut Csr, u: &[f64], v: &[f64]) -> f64 {
+    pub(super) fn transpose_gap(level: &mut Level, u: &[f64], v: &[f64]) -> f64 {
         level.b.copy_from_slice(u);
         level.forward();
         let fu = level.x.clone();
@@ -417,7 +417,7 @@ mod tests {
     #[test]
     fn the_backward_two_half_sweep_is_the_forward_ones_transpose() {
         let (mut level, hash) = grid_level(120, 90);
-        let n = level.n;
+        let n = level.n();
         let u: Vec<f64> = (0..n).map(|i| hash(i + 7) - 0.5).collect();
         let v: Vec<f64> = (0..n).map(|i| hash(i + 50_007) - 0.5).collect();
         let gap = transpose_gap(&mut level, &u, &v);
@@ -432,7 +432,7 @@ mod tests {
 /// residual, for the same bits on one thread and two, and for `v'Fu = u'Bv`.
 #[cfg(test)]
 mod layout_tests {
-    use super::super::{galerkin, Csr};
+    use super::super::{galerkin, Level};
 
     struct Lcg(u64);
     impl Lcg {
@@ -449,7 +449,7 @@ mod layout_tests {
     }
 
     /// Level from an undirected edge list (i, j, w>0): a_ij = -w.
-    fn level_from(n: usize, edges: &[(usize, usize, f64)], extra: &dyn Fn(usize) -> f64) -> Csr {
+    fn level_from(n: usize, edges: &[(usize, usize, f64)], extra: &dyn Fn(usize) -> f64) -> Level {
         let mut adj: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
         for &(i, j, w) in edges {
             if i != j {
@@ -469,12 +469,12 @@ mod layout_tests {
         galerkin(n, &diag, &agg, n, row, None)
     }
 
-    fn check_rows(level: &Csr, what: &str) {
+    fn check_rows(level: &Level, what: &str) {
         let mut worst = 0.0f64;
-        for i in 0..level.n {
-            let mut v = level.b[i] - level.diag[i] * level.x[i];
-            let mut scale = level.b[i].abs() + (level.diag[i] * level.x[i]).abs();
-            level.row(i, &mut |j, a| {
+        for i in 0..level.n() {
+            let mut v = level.b[i] - level.a.diag[i] * level.x[i];
+            let mut scale = level.b[i].abs() + (level.a.diag[i] * level.x[i]).abs();
+            level.a.each_in_row(i, &mut |j, a| {
                 v -= a * level.x[j];
                 scale += (a * level.x[j]).abs();
             });
@@ -484,32 +484,32 @@ mod layout_tests {
         assert!(worst < 1e-12, "{what}: worst row error {worst:e}");
     }
 
-    fn reference_forward(level: &Csr, s: usize) -> Vec<f64> {
-        let n = level.n;
+    fn reference_forward(level: &Level, s: usize) -> Vec<f64> {
+        let n = level.n();
         let mut x = vec![0.0; n];
         for i in 0..n {
             let mut v = level.b[i];
-            for k in level.ptr[i]..level.mid[i] {
-                let j = level.col[k] as usize;
+            for k in level.a.ptr[i] as usize..level.mid[i] as usize {
+                let j = level.a.col[k] as usize;
                 if (j >= s) == (i >= s) {
-                    v -= level.val[k] * x[j];
+                    v -= level.a.val[k] * x[j];
                 }
             }
-            x[i] = v * level.inv_diag[i];
+            x[i] = v * level.a.inv_diag[i];
         }
         x
     }
 
-    fn reference_backward(level: &Csr, s: usize, x0: &[f64]) -> Vec<f64> {
-        let n = level.n;
+    fn reference_backward(level: &Level, s: usize, x0: &[f64]) -> Vec<f64> {
+        let n = level.n();
         let mut x = x0.to_vec();
         for i in (0..n).rev() {
             let mut v = level.b[i];
-            for k in level.ptr[i]..level.ptr[i + 1] {
-                let j = level.col[k] as usize;
-                v -= level.val[k] * if (j >= s) == (i >= s) { x[j] } else { x0[j] };
+            for k in level.a.row(i) {
+                let j = level.a.col[k] as usize;
+                v -= level.a.val[k] * if (j >= s) == (i >= s) { x[j] } else { x0[j] };
             }
-            x[i] = v * level.inv_diag[i];
+            x[i] = v * level.a.inv_diag[i];
         }
         x
     }
@@ -523,12 +523,12 @@ mod layout_tests {
         w < 1e-9
     }
 
-    fn exercise(mut level: Csr, name: &str, rng: &mut Lcg) {
-        let n = level.n;
+    fn exercise(mut level: Level, name: &str, rng: &mut Lcg) {
+        let n = level.n();
         let s = level.halves.as_ref().expect("halves").split;
         let nb = level.halves.as_ref().unwrap().boundary.len();
         let floored = (0..n)
-            .filter(|&i| level.inv_diag[i] * level.diag[i] != 1.0)
+            .filter(|&i| level.a.inv_diag[i] * level.a.diag[i] != 1.0)
             .count();
         println!(
             "{name}: n {n}, split {s}, {nb} boundary rows, {floored} rows where inv_diag * diag != 1"

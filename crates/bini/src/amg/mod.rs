@@ -20,6 +20,7 @@ mod halves;
 
 use halves::Halves;
 
+use crate::csr::{aggregate_members, Csr};
 use crate::par::{self, Raw};
 use crate::problem::{Problem, Segment, NONE};
 use crate::stencil::{self, Chunk, Stencil};
@@ -47,17 +48,12 @@ const DIAG_FLOOR: f64 = 1e-10;
 /// with W on three levels, 51 s with full W).
 const W_LEVELS: usize = usize::MAX;
 
-/// A coarse level: symmetric CSR without the diagonal, plus the diagonal.
-/// Each row holds its lower entries (column < row) first, then its upper ones:
-/// `ptr[i]..mid[i]` and `mid[i]..ptr[i + 1]`.
-struct Csr {
-    n: usize,
-    ptr: Vec<usize>,
-    mid: Vec<usize>,
-    col: Vec<u32>,
-    val: Vec<f64>,
-    diag: Vec<f64>,
-    inv_diag: Vec<f64>,
+/// A coarse level: its matrix (inverse diagonal floored by [`DIAG_FLOOR`]),
+/// each row holding its lower entries (column < row) first, then its upper
+/// ones: `ptr[i]..mid[i]` and `mid[i]..ptr[i + 1]`; and the cycle's vectors.
+struct Level {
+    a: Csr,
+    mid: Vec<u32>,
     /// Aggregate (on the next level) of each unknown; empty on the coarsest.
     agg: Vec<u32>,
     x: Vec<f64>,
@@ -82,7 +78,7 @@ pub(crate) struct Amg {
     fine_inv_diag: Vec<f64>,
     /// Aggregate (0-based, level 1) of each fine unknown (guarded index).
     fine_agg: Vec<u32>,
-    coarse: Vec<Csr>,
+    coarse: Vec<Level>,
     dense: DenseSemidefinite,
     /// Unknowns per level, for reports.
     pub sizes: Vec<usize>,
@@ -124,7 +120,7 @@ impl Amg {
         }
         self.sizes = vec![n];
         // Keep the previous step's buffers (same sizes, roughly) to refill.
-        let mut spare: Vec<Csr> = std::mem::take(&mut self.coarse);
+        let mut spare: Vec<Level> = std::mem::take(&mut self.coarse);
         spare.reverse();
         // Fine-level neighbours with their (negated, positive) couplings.
         let neighbours = |i: usize, f: &mut dyn FnMut(usize, f64)| {
@@ -166,20 +162,21 @@ impl Amg {
             spare.pop(),
         );
         loop {
-            self.sizes.push(level.n);
-            if level.n <= COARSEST_MAX {
+            let n = level.n();
+            self.sizes.push(n);
+            if n <= COARSEST_MAX {
                 break;
             }
-            let (agg, nc) = aggregate(level.n, |i, f| level.row(i, f));
-            if nc * 10 > level.n * 8 {
+            let (agg, nc) = aggregate(n, |i, f| level.a.each_in_row(i, f));
+            if nc * 10 > n * 8 {
                 break;
             }
             let next = galerkin(
-                level.n,
-                &level.diag,
+                n,
+                &level.a.diag,
                 &agg,
                 nc,
-                |i, f| level.row(i, f),
+                |i, f| level.a.each_in_row(i, f),
                 spare.pop(),
             );
             level.agg = agg;
@@ -187,8 +184,8 @@ impl Amg {
             self.coarse.push(level);
             level = next;
         }
-        let mut dense = DenseSemidefinite::new(level.n);
-        dense.factor_from(level.n, &level.diag, |i, f| level.row(i, f));
+        let mut dense = DenseSemidefinite::new(level.n());
+        dense.factor_from(level.n(), &level.a.diag, |i, f| level.a.each_in_row(i, f));
         self.dense = dense;
         level.parallel = self.parallel;
         self.coarse.push(level);
@@ -262,8 +259,8 @@ impl Amg {
 
 /// A level's matrix and right-hand side, borrowed for a sweep.
 struct Rows<'a> {
-    ptr: &'a [usize],
-    mid: &'a [usize],
+    ptr: &'a [u32],
+    mid: &'a [u32],
     col: &'a [u32],
     val: &'a [f64],
     b: &'a [f64],
@@ -271,7 +268,38 @@ struct Rows<'a> {
     diag: &'a [f64],
 }
 
-impl Csr {
+impl<'a> Rows<'a> {
+    fn of(a: &'a Csr, mid: &'a [u32], b: &'a [f64]) -> Self {
+        Rows {
+            ptr: &a.ptr,
+            mid,
+            col: &a.col,
+            val: &a.val,
+            b,
+            inv: &a.inv_diag,
+            diag: &a.diag,
+        }
+    }
+
+    /// Row `i`'s lower entries (columns below `i`).
+    #[inline]
+    fn lower(&self, i: usize) -> std::ops::Range<usize> {
+        self.ptr[i] as usize..self.mid[i] as usize
+    }
+
+    /// Row `i`'s entries.
+    #[inline]
+    fn row(&self, i: usize) -> std::ops::Range<usize> {
+        self.ptr[i] as usize..self.ptr[i + 1] as usize
+    }
+}
+
+impl Level {
+    /// The number of unknowns.
+    fn n(&self) -> usize {
+        self.a.n()
+    }
+
     /// A forward sweep from zero and its residual: in two halves on a large
     /// level, else in order.
     fn forward(&mut self) {
@@ -305,20 +333,12 @@ impl Csr {
     /// asserted (the row layout is asserted by `galerkin`, which alone builds
     /// it).
     fn rows(&mut self) -> (usize, Rows<'_>, &mut [f64], &mut [f64]) {
-        let n = self.n;
-        let rows = Rows {
-            ptr: &self.ptr,
-            mid: &self.mid,
-            col: &self.col,
-            val: &self.val,
-            b: &self.b,
-            inv: &self.inv_diag,
-            diag: &self.diag,
-        };
+        let n = self.n();
+        let rows = Rows::of(&self.a, &self.mid, &self.b);
         let (ptr, mid) = (rows.ptr, rows.mid);
         assert!(ptr.len() == n + 1 && mid.len() == n && rows.b.len() == n && rows.inv.len() == n);
         assert!(self.x.len() == n && self.r.len() == n && rows.diag.len() == n);
-        assert!(rows.col.len() == rows.val.len() && ptr[n] == rows.col.len());
+        assert!(rows.col.len() == rows.val.len() && ptr[n] as usize == rows.col.len());
         // The rest of the layout (column indices below n, monotone row
         // ranges) is checked once where `galerkin` builds the level.
         (n, rows, &mut self.x, &mut self.r)
@@ -326,13 +346,8 @@ impl Csr {
 
     fn empty() -> Self {
         Self {
-            n: 0,
-            ptr: Vec::new(),
+            a: Csr::default(),
             mid: Vec::new(),
-            col: Vec::new(),
-            val: Vec::new(),
-            diag: Vec::new(),
-            inv_diag: Vec::new(),
             agg: Vec::new(),
             x: Vec::new(),
             b: Vec::new(),
@@ -341,13 +356,6 @@ impl Csr {
             saved_b: Vec::new(),
             halves: None,
             parallel: false,
-        }
-    }
-
-    #[inline]
-    fn row(&self, i: usize, f: &mut dyn FnMut(usize, f64)) {
-        for k in self.ptr[i]..self.ptr[i + 1] {
-            f(self.col[k] as usize, self.val[k]);
         }
     }
 
@@ -364,7 +372,10 @@ impl Csr {
             // SAFETY: i < n, the row's lower range lies within col/val and
             // every column index is < n (asserted by `rows`).
             unsafe {
-                let (k0, k1) = (*ptr.get_unchecked(i), *mid.get_unchecked(i));
+                let (k0, k1) = (
+                    *ptr.get_unchecked(i) as usize,
+                    *mid.get_unchecked(i) as usize,
+                );
                 let v = *b.get_unchecked(i) - row_dot(col, val, k0, k1, x);
                 let xi = v * *inv.get_unchecked(i);
                 *x.get_unchecked_mut(i) = xi;
@@ -389,13 +400,16 @@ impl Csr {
             // SAFETY: i < n, the row's ranges lie within col/val and every
             // column index is < n (asserted by `rows`).
             unsafe {
-                let (k0, k1) = (*ptr.get_unchecked(i), *ptr.get_unchecked(i + 1));
+                let (k0, k1) = (
+                    *ptr.get_unchecked(i) as usize,
+                    *ptr.get_unchecked(i + 1) as usize,
+                );
                 let v = *b.get_unchecked(i) - row_dot(col, val, k0, k1, x);
                 let xi = v * *inv.get_unchecked(i);
                 let delta = xi - *x.get_unchecked(i);
                 *x.get_unchecked_mut(i) = xi;
                 *r.get_unchecked_mut(i) = v - *diag.get_unchecked(i) * xi;
-                for k in *mid.get_unchecked(i)..k1 {
+                for k in *mid.get_unchecked(i) as usize..k1 {
                     *r.get_unchecked_mut(*col.get_unchecked(k) as usize) -=
                         *val.get_unchecked(k) * delta;
                 }
@@ -404,23 +418,23 @@ impl Csr {
     }
 
     fn gauss_seidel(&mut self, backward: bool) {
-        let n = self.n;
+        let n = self.n();
         let (ptr, col, val, b, inv, x) = (
-            &self.ptr,
-            &self.col,
-            &self.val,
+            &self.a.ptr,
+            &self.a.col,
+            &self.a.val,
             &self.b,
-            &self.inv_diag,
+            &self.a.inv_diag,
             &mut self.x,
         );
         assert!(ptr.len() == n + 1 && b.len() == n && inv.len() == n && x.len() == n);
-        assert!(col.len() == val.len() && ptr[n] == col.len());
+        assert!(col.len() == val.len() && ptr[n] as usize == col.len());
         let step = |i: usize, x: &mut [f64]| {
             // SAFETY: i < n, ptr is monotone up to col.len(), and every column
             // index is < n (asserted above and, for the layout, by `galerkin`).
             unsafe {
                 let mut v = *b.get_unchecked(i);
-                for k in *ptr.get_unchecked(i)..*ptr.get_unchecked(i + 1) {
+                for k in *ptr.get_unchecked(i) as usize..*ptr.get_unchecked(i + 1) as usize {
                     v -= *val.get_unchecked(k) * *x.get_unchecked(*col.get_unchecked(k) as usize);
                 }
                 *x.get_unchecked_mut(i) = v * *inv.get_unchecked(i);
@@ -454,7 +468,7 @@ unsafe fn row_dot(col: &[u32], val: &[f64], k0: usize, k1: usize, x: &[f64]) -> 
 
 /// Cycles on `levels[0..]` from zero: two (the second on the residual of the
 /// first, a W-cycle) on the first [`W_LEVELS`] coarse levels, one below.
-fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64) {
+fn solve_coarse(levels: &mut [Level], dense: &DenseSemidefinite, depth: usize, scale: f64) {
     let w = depth < W_LEVELS && levels.len() > 1;
     cycle(levels, dense, depth, scale, w);
     if w {
@@ -464,7 +478,7 @@ fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, sca
         std::mem::swap(&mut head.b, &mut head.r);
         cycle(levels, dense, depth, scale, false);
         let head = &mut levels[0];
-        for i in 0..head.n {
+        for i in 0..head.n() {
             head.x[i] += head.saved[i];
         }
         head.b.copy_from_slice(&head.saved_b);
@@ -474,7 +488,13 @@ fn solve_coarse(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, sca
 /// One cycle on coarse levels `levels[0..]` (coarser ones through `solve_coarse`),
 /// from zero, right-hand side in `levels[0].b`; with `residual`, also leaves
 /// `b - A x` in `levels[0].r`.
-fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64, residual: bool) {
+fn cycle(
+    levels: &mut [Level],
+    dense: &DenseSemidefinite,
+    depth: usize,
+    scale: f64,
+    residual: bool,
+) {
     let (head, tail) = levels.split_first_mut().expect("a level");
     if tail.is_empty() {
         dense.solve(&head.b, &mut head.x);
@@ -483,12 +503,12 @@ fn cycle(levels: &mut [Csr], dense: &DenseSemidefinite, depth: usize, scale: f64
     head.forward();
     let next = &mut tail[0];
     next.b.fill(0.0);
-    for i in 0..head.n {
+    for i in 0..head.n() {
         next.b[head.agg[i] as usize] += head.r[i];
     }
     solve_coarse(tail, dense, depth + 1, scale);
     let next = &tail[0];
-    for i in 0..head.n {
+    for i in 0..head.n() {
         head.x[i] += scale * next.x[head.agg[i] as usize];
     }
     head.backward(residual);
@@ -558,22 +578,25 @@ fn galerkin(
     agg: &[u32],
     nc: usize,
     row: impl Fn(usize, &mut dyn FnMut(usize, f64)),
-    reuse: Option<Csr>,
-) -> Csr {
-    let Csr {
-        mut ptr,
+    reuse: Option<Level>,
+) -> Level {
+    let Level {
+        a:
+            Csr {
+                mut ptr,
+                mut col,
+                mut val,
+                diag: mut cdiag,
+                mut inv_diag,
+            },
         mut mid,
-        mut col,
-        mut val,
-        diag: mut cdiag,
-        mut inv_diag,
         mut x,
         mut b,
         mut r,
         mut saved,
         mut saved_b,
         ..
-    } = reuse.unwrap_or_else(Csr::empty);
+    } = reuse.unwrap_or_else(Level::empty);
     ptr.clear();
     mid.clear();
     col.clear();
@@ -584,25 +607,14 @@ fn galerkin(
         v.clear();
         v.resize(nc, 0.0);
     }
-    // Members of each aggregate (counting sort).
-    let mut start = vec![0usize; nc + 1];
-    for &a in agg {
-        start[a as usize + 1] += 1;
-    }
-    for k in 0..nc {
-        start[k + 1] += start[k];
-    }
-    let mut members = vec![0u32; n];
-    let mut fill = start.clone();
-    for (i, &a) in agg.iter().enumerate() {
-        members[fill[a as usize]] = i as u32;
-        fill[a as usize] += 1;
-    }
+    // Every unknown has an aggregate.
+    assert_eq!(agg.len(), n);
+    let (start, members) = aggregate_members(agg, nc);
     ptr.push(0);
     let mut pos = vec![usize::MAX; nc];
     for big in 0..nc {
         let row_start = col.len();
-        for &i in &members[start[big]..start[big + 1]] {
+        for &i in &members[start[big] as usize..start[big + 1] as usize] {
             let i = i as usize;
             cdiag[big] += diag[i];
             row(i, &mut |j, v| {
@@ -628,12 +640,9 @@ fn galerkin(
                 lo += 1;
             }
         }
-        mid.push(lo);
-        ptr.push(row_end);
+        mid.push(u32::try_from(lo).expect("entries fit u32"));
+        ptr.push(u32::try_from(row_end).expect("entries fit u32"));
     }
-    // The layout the unchecked sweeps rely on (`Csr::rows`).
-    assert!(col.iter().all(|&c| (c as usize) < nc));
-    assert!((0..nc).all(|i| ptr[i] <= mid[i] && mid[i] <= ptr[i + 1]));
     let floor = DIAG_FLOOR * cdiag.iter().fold(0.0f64, |m, &d| m.max(d));
     inv_diag.clear();
     inv_diag.extend(
@@ -641,14 +650,19 @@ fn galerkin(
             .iter()
             .map(|&d| 1.0 / d.max(floor).max(f64::MIN_POSITIVE)),
     );
-    let mut level = Csr {
-        n: nc,
+    let a = Csr {
         ptr,
-        mid,
         col,
         val,
         diag: cdiag,
         inv_diag,
+    };
+    // The layout the unchecked sweeps rely on (`Level::rows`).
+    a.assert_layout();
+    assert!((0..nc).all(|i| a.ptr[i] <= mid[i] && mid[i] <= a.ptr[i + 1]));
+    let mut level = Level {
+        a,
+        mid,
         agg: Vec::new(),
         x,
         b,
@@ -658,15 +672,7 @@ fn galerkin(
         halves: None,
         parallel: false,
     };
-    let rows = Rows {
-        ptr: &level.ptr,
-        mid: &level.mid,
-        col: &level.col,
-        val: &level.val,
-        b: &level.b,
-        inv: &level.inv_diag,
-        diag: &level.diag,
-    };
+    let rows = Rows::of(&level.a, &level.mid, &level.b);
     level.halves = Halves::new(&rows, nc);
     level
 }

@@ -185,7 +185,8 @@ impl Edges {
     /// compressed rows, for the rows `rows` (unknowns, ascending), with
     /// `column(j)` the row of unknown `j` and `W_e = weight(e)` (`None`:
     /// left out; it must be `None` for every edge from a row to an unknown
-    /// outside `rows`): the matrix (`A = diag - W`) and the right-hand side.
+    /// outside `rows`): the matrix (`A = diag - W`, `val` holding `-W`) and the
+    /// right-hand side.
     /// Each row is gathered on its own, in parallel, in the order a scatter
     /// over the edges would add to it (first the edges that reach it, by
     /// their first pixel, then its own, by direction), so the values and the
@@ -258,7 +259,7 @@ impl Edges {
                         // Its own edge (the row is `a`), or one that reaches it.
                         let own = slot < 4;
                         cc[k] = column(if own { self.b[e] } else { self.a[e] });
-                        vc[k] = w;
+                        vc[k] = -w;
                         k += 1;
                         dsum += w;
                         if own {

@@ -4,6 +4,7 @@
 
 use rayon::prelude::*;
 
+pub(crate) use crate::csr::Csr;
 use crate::pcg::{self, CgWork, Operator};
 
 /// Rows per task of the two-thread vector work, and the fixed chunk of its
@@ -124,14 +125,14 @@ impl Operator for CsrOp {
             Some(col16) => {
                 for (i, yi) in (a..b).zip(y.iter_mut()) {
                     let r = m.row(i);
-                    let s = m.diag[i] * x[i] - row_dot(&col16[r.clone()], &m.val[r], x);
+                    let s = m.diag[i] * x[i] + row_dot(&col16[r.clone()], &m.val[r], x);
                     *yi = s;
                     dot += x[i] * s;
                 }
             }
             None => {
                 for (i, yi) in (a..b).zip(y.iter_mut()) {
-                    let s = m.diag[i] * x[i] - m.row_dot(i, x);
+                    let s = m.diag[i] * x[i] + m.row_dot(i, x);
                     *yi = s;
                     dot += x[i] * s;
                 }
@@ -141,67 +142,10 @@ impl Operator for CsrOp {
     }
 }
 
-/// A symmetric matrix `A = diag(d) - W` in compressed rows: `W` holds the
-/// (positive) edge weights, both triangles.
-pub(super) struct Csr {
-    pub ptr: Vec<u32>,
-    pub col: Vec<u32>,
-    pub val: Vec<f64>,
-    pub diag: Vec<f64>,
-    /// `1 / diag`, 0 where the diagonal is not positive (rows the smoother
-    /// leaves alone).
-    pub inv_diag: Vec<f64>,
-}
-
+/// The continuous-components kernels on the shared matrix type: Gauss-Seidel,
+/// products and residuals over the four-accumulator [`row_dot`] (`val`
+/// holds `A`'s entries, `-w` per pair).
 impl Csr {
-    pub(super) fn new(ptr: Vec<u32>, col: Vec<u32>, val: Vec<f64>, diag: Vec<f64>) -> Self {
-        let inv_diag = diag
-            .iter()
-            .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
-            .collect();
-        Csr {
-            ptr,
-            col,
-            val,
-            diag,
-            inv_diag,
-        }
-    }
-
-    /// From unique pairs `(i, j)`, `i != j`, with weights.
-    pub(super) fn from_pairs(diag: Vec<f64>, pairs: &[(u32, u32)], weights: &[f64]) -> Self {
-        let n = diag.len();
-        let mut count = vec![0u32; n + 1];
-        for &(i, j) in pairs {
-            count[i as usize + 1] += 1;
-            count[j as usize + 1] += 1;
-        }
-        for i in 0..n {
-            count[i + 1] += count[i];
-        }
-        let ptr = count.clone();
-        let mut fill = count;
-        let m = ptr[n] as usize;
-        let (mut col, mut val) = (vec![0u32; m], vec![0.0; m]);
-        for (&(i, j), &w) in pairs.iter().zip(weights) {
-            for (a, b) in [(i, j), (j, i)] {
-                let k = fill[a as usize] as usize;
-                col[k] = b;
-                val[k] = w;
-                fill[a as usize] += 1;
-            }
-        }
-        Csr::new(ptr, col, val, diag)
-    }
-
-    pub(super) fn n(&self) -> usize {
-        self.diag.len()
-    }
-
-    pub(super) fn row(&self, i: usize) -> std::ops::Range<usize> {
-        self.ptr[i] as usize..self.ptr[i + 1] as usize
-    }
-
     /// One Gauss-Seidel sweep, forward or backward.
     pub(super) fn gauss_seidel(&self, b: &[f64], x: &mut [f64], forward: bool) {
         let n = self.n();
@@ -212,7 +156,7 @@ impl Csr {
             if m == 0.0 {
                 continue;
             }
-            x[i] = (b[i] + self.row_dot(i, x)) * m;
+            x[i] = (b[i] - self.row_dot(i, x)) * m;
         }
     }
 
@@ -223,7 +167,7 @@ impl Csr {
         bc.iter_mut().for_each(|v| *v = 0.0);
         for (i, &c) in agg.iter().enumerate() {
             if c != u32::MAX {
-                bc[c as usize] += b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
+                bc[c as usize] += b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
             }
         }
     }
@@ -240,14 +184,14 @@ impl Csr {
     pub(super) fn apply(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.n());
         for (i, yi) in y.iter_mut().enumerate() {
-            *yi = self.diag[i] * x[i] - self.row_dot(i, x);
+            *yi = self.diag[i] * x[i] + self.row_dot(i, x);
         }
     }
 
     pub(super) fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
         assert_eq!(x.len(), self.n());
         for i in 0..self.n() {
-            r[i] = b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
+            r[i] = b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
         }
     }
 
@@ -259,7 +203,7 @@ impl Csr {
             let start = c * VEC_CHUNK;
             for (k, ri) in rc.iter_mut().enumerate() {
                 let i = start + k;
-                *ri = b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
+                *ri = b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
             }
         });
     }
@@ -271,7 +215,7 @@ impl Csr {
             let start = c * VEC_CHUNK;
             for (k, yi) in yc.iter_mut().enumerate() {
                 let i = start + k;
-                *yi = self.diag[i] * x[i] - self.row_dot(i, x);
+                *yi = self.diag[i] * x[i] + self.row_dot(i, x);
             }
         });
     }

@@ -8,6 +8,7 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use super::graph::{row_dot_from, Csr, GraphSystem, VEC_CHUNK};
+use crate::csr::aggregate_members;
 
 /// CG preconditioned by [`Multigrid`], as [`super::graph::cg`] otherwise.
 pub(crate) fn mg_cg(
@@ -269,7 +270,7 @@ impl Halves {
                 // Every column of an inner row lies in `rows`.
                 row_dot_from(&a.col[r.clone()], &a.val[r], x, off)
             };
-            x[i - off] = (b[i] + s) * m;
+            x[i - off] = (b[i] - s) * m;
         }
     }
 }
@@ -469,8 +470,8 @@ fn match_pairs(a: &Csr) -> (Vec<u32>, usize) {
         let mut best = (0.0, usize::MAX);
         for k in a.row(i) {
             let j = a.col[k] as usize;
-            if agg[j] == u32::MAX && j != i && a.val[k] > best.0 {
-                best = (a.val[k], j);
+            if agg[j] == u32::MAX && j != i && -a.val[k] > best.0 {
+                best = (-a.val[k], j);
             }
         }
         agg[i] = count;
@@ -490,8 +491,8 @@ fn match_pairs(a: &Csr) -> (Vec<u32>, usize) {
         }
         let mut best = (0.0, u32::MAX);
         for k in a.row(i) {
-            if a.val[k] > best.0 {
-                best = (a.val[k], agg[a.col[k] as usize]);
+            if -a.val[k] > best.0 {
+                best = (-a.val[k], agg[a.col[k] as usize]);
             }
         }
         if best.1 != u32::MAX {
@@ -522,7 +523,8 @@ fn match_pairs(a: &Csr) -> (Vec<u32>, usize) {
 fn aggregate_strong(a: &Csr, theta: f64) -> (Vec<u32>, usize) {
     let n = a.n();
     let strong = |i: usize, k: usize| {
-        a.val[k] > 0.0 && a.val[k] >= theta * (a.diag[i] * a.diag[a.col[k] as usize]).sqrt()
+        let w = -a.val[k];
+        w > 0.0 && w >= theta * (a.diag[i] * a.diag[a.col[k] as usize]).sqrt()
     };
     let mut agg = vec![u32::MAX; n];
     let mut count = 0u32;
@@ -562,8 +564,8 @@ fn aggregate_strong(a: &Csr, theta: f64) -> (Vec<u32>, usize) {
         let mut best = (0.0, u32::MAX);
         for k in a.row(i) {
             let c = first[a.col[k] as usize];
-            if c != u32::MAX && strong(i, k) && a.val[k] > best.0 {
-                best = (a.val[k], c);
+            if c != u32::MAX && strong(i, k) && -a.val[k] > best.0 {
+                best = (-a.val[k], c);
             }
         }
         agg[i] = best.1;
@@ -594,28 +596,6 @@ fn galerkin(a: &Csr, agg: &[u32], nc: usize) -> Csr {
     first.val.extend(second.val);
     first.diag.extend(second.diag);
     Csr::new(first.ptr, first.col, first.val, first.diag)
-}
-
-/// The members of each aggregate, in fine order: those of aggregate `c` are
-/// `members[start[c]..start[c + 1]]` (unknowns without one, `u32::MAX`, are
-/// in none). Returns (start, members).
-fn aggregate_members(agg: &[u32], nc: usize) -> (Vec<u32>, Vec<u32>) {
-    let mut start = vec![0u32; nc + 1];
-    for &c in agg.iter().filter(|&&c| c != u32::MAX) {
-        start[c as usize + 1] += 1;
-    }
-    for c in 0..nc {
-        start[c + 1] += start[c];
-    }
-    let mut next = start.clone();
-    let mut members = vec![0u32; start[nc] as usize];
-    for (i, &c) in agg.iter().enumerate() {
-        if c != u32::MAX {
-            members[next[c as usize] as usize] = i as u32;
-            next[c as usize] += 1;
-        }
-    }
-    (start, members)
 }
 
 /// Coarse rows of a Galerkin product, `ptr` relative to the first of them.
@@ -655,18 +635,18 @@ fn galerkin_rows(
             d += a.diag[i];
             for k in a.row(i) {
                 let cj = agg[a.col[k] as usize];
-                let w = a.val[k];
+                let v = a.val[k];
                 if cj == u32::MAX {
                     // Left to the smoother (no coarse counterpart).
                     continue;
                 }
                 if cj as usize == ci {
-                    d -= w;
+                    d += v;
                 } else if slot[cj as usize] == u32::MAX {
                     slot[cj as usize] = row.len() as u32;
-                    row.push((cj, w));
+                    row.push((cj, v));
                 } else {
-                    row[slot[cj as usize] as usize].1 += w;
+                    row[slot[cj as usize] as usize].1 += v;
                 }
             }
         }
