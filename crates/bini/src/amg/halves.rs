@@ -15,7 +15,7 @@
 
 use std::ops::Range;
 
-use super::Rows;
+use super::level::Rows;
 
 /// Levels with at least this many unknowns are swept in two halves.
 pub(super) const HALVES_MIN_ROWS: usize = 8192;
@@ -308,7 +308,8 @@ fn backward_half(
 
 #[cfg(test)]
 mod tests {
-    use super::super::{galerkin, Level};
+    use super::super::coarsen::galerkin;
+    use super::super::level::Level;
     use super::HALVES_MIN_ROWS;
 
     /// A w x h grid Laplacian with couplings spread over six orders of
@@ -432,7 +433,8 @@ mod tests {
 /// residual, for the same bits on one thread and two, and for `v'Fu = u'Bv`.
 #[cfg(test)]
 mod layout_tests {
-    use super::super::{galerkin, Level};
+    use super::super::coarsen::galerkin;
+    use super::super::level::Level;
 
     struct Lcg(u64);
     impl Lcg {
