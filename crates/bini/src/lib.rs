@@ -54,6 +54,7 @@ mod direct;
 mod domain;
 mod exact;
 mod info;
+mod irls;
 mod par;
 mod params;
 mod pcg;
@@ -62,7 +63,7 @@ mod stencil;
 
 use std::time::Instant;
 
-use relief_geom::{Grid, Mask, NormalMap, Projection};
+use relief_geom::{Mask, NormalMap, Projection};
 
 pub use params::{
     BiniParams, DepthPrior, Solver, DEFAULT_CC_PRIOR_WEIGHT, DEFAULT_K, DEFAULT_MAX_ITER,
@@ -75,7 +76,6 @@ pub use cc::{integrate_cc, CcParams};
 pub use cc::{integrate_cc_traced, CcTrace};
 pub use info::{BiniError, BiniInfo, BiniOutput, Excluded, Progress, Timings, MIN_NORMAL_LENGTH};
 use problem::Problem;
-use stencil::Stencil;
 
 /// An integration method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -205,49 +205,10 @@ pub fn integrate_with_progress(
     let (labels, components) = domain.components();
     let problem = Problem::new(normals, &domain, projection);
     let n = problem.n;
-
-    // Prior values per unknown, in the integrated variable (log-depth in perspective).
-    let prior: Option<Vec<f64>> = params.prior.as_ref().map(|pr| {
-        let mut v = vec![f64::NAN; n + 2];
-        for (k, &p) in problem.pixel.iter().enumerate() {
-            let d = pr.depth.as_slice()[p as usize];
-            v[k + 1] = match projection {
-                Projection::Orthographic { .. } => d,
-                Projection::Perspective(_) => {
-                    if d > 0.0 {
-                        d.ln()
-                    } else {
-                        f64::NAN
-                    }
-                }
-            };
-        }
-        v
-    });
-    let prior = prior.filter(|v| v.iter().any(|x| x.is_finite()));
-
-    let mut z = vec![0.0; n + 2];
-    let mut w_u = vec![0.5; n + 2];
-    let mut w_v = vec![0.5; n + 2];
-    let mut rhs = vec![0.0; n + 2];
-    let mut stencil = Stencil::zeros(n);
-    let mut inv_diag = vec![0.0; n + 2];
-    let chunks = stencil::make_chunks(&problem.segments);
-    let mut work = pcg::CgWork::new(n);
+    let prior = irls::prior_per_unknown(params.prior.as_ref(), &problem, projection);
+    let mut it = irls::Iterate::new(n);
     let threads = solver_threads(params.threads, n);
-    let mut exact_solver = match params.solver {
-        Solver::Exact => Some(exact::ExactSolver::new(
-            &problem,
-            normals.width(),
-            threads > 1,
-        )),
-        Solver::Reference | Solver::Direct => None,
-    };
-    let mut direct_solver = match params.solver {
-        Solver::Direct => Some(direct::DirectSolver::new(&problem.graph, threads)?),
-        Solver::Reference | Solver::Exact => None,
-    };
-
+    let mut solver = irls::InnerSolver::new(params.solver, &problem, normals.width(), threads)?;
     let mut info = BiniInfo {
         initial_energy: problem.initial_energy(),
         pixels: n,
@@ -261,113 +222,25 @@ pub fn integrate_with_progress(
         setup: t_start.elapsed().as_secs_f64(),
         ..Timings::default()
     };
-    let mut energy_prev = info.initial_energy;
-    // Energies before each step's solve, for the stop window.
-    let mut history = vec![info.initial_energy];
-    for iteration in 1..=params.max_iter {
-        let t0 = Instant::now();
-        if let Some(pv) = &prior {
-            // The reference shifts z by the mean prior residual first.
-            let (mut s, mut c) = (0.0, 0usize);
-            for i in 1..=n {
-                if pv[i].is_finite() {
-                    s += pv[i] - z[i];
-                    c += 1;
-                }
-            }
-            let shift = s / c as f64;
-            for zi in &mut z[1..=n] {
-                *zi += shift;
-            }
-        }
-        stencil.assemble(
-            &problem,
-            &w_u,
-            &w_v,
-            prior
-                .as_deref()
-                .map(|v| (v, params.prior.as_ref().unwrap().weight)),
-            &mut rhs,
-        );
-        let t1 = Instant::now();
-        let cg = match (exact_solver.as_mut(), direct_solver.as_mut()) {
-            (_, Some(d)) => {
-                let has_prior = |i: usize| prior.as_ref().is_some_and(|v| v[i].is_finite());
-                d.solve(&problem.graph, &stencil, &rhs, &mut z, &has_prior)?
-            }
-            (None, None) => {
-                pcg::jacobi_inverse(&stencil.diag, &mut inv_diag);
-                pcg::solve(
-                    &pcg::StencilOp {
-                        problem: &problem,
-                        chunks: &chunks,
-                        a: &stencil,
-                    },
-                    &inv_diag,
-                    &rhs,
-                    &mut z,
-                    params.cg_tol,
-                    params.cg_max_iter,
-                    threads,
-                    &mut work,
-                )
-            }
-            (Some(s), None) => s.solve(&problem, &stencil, &rhs, &mut z, params.cg_max_iter),
-        };
-        let t2 = Instant::now();
-        let energy = problem::reweight(&problem, &z, params.k, &mut w_u, &mut w_v);
-        let t3 = Instant::now();
-        timings.assemble += (t1 - t0).as_secs_f64();
-        timings.solve += (t2 - t1).as_secs_f64();
-        timings.weights += (t3 - t2).as_secs_f64();
-
-        let relative_change = (energy - energy_prev).abs() / energy_prev;
-        info.iterations = iteration;
-        info.energies.push(energy);
-        info.cg_iterations.push(cg.iterations);
-        if !cg.converged {
-            info.cg_capped += 1;
-        }
-        progress(&Progress {
-            iteration,
-            max_iter: params.max_iter,
-            energy,
-            relative_change,
-            cg_iterations: cg.iterations,
-        });
-        history.push(energy);
-        let w = params.stop_window;
-        if iteration >= w {
-            let then = history[iteration - w];
-            if (then - energy).abs() / then < w as f64 * params.tol {
-                info.converged = true;
-                break;
-            }
-        }
-        energy_prev = energy;
-    }
+    irls::run(
+        &problem,
+        prior.as_deref(),
+        params,
+        &mut solver,
+        &mut it,
+        &mut info,
+        &mut timings,
+        progress,
+    )?;
 
     // Fix each component's free offset / scale (see crate docs).
     let group = |k: usize| {
         labels.as_slice()[problem.pixel[k] as usize].expect("domain pixel has a label") as usize
     };
-    fix_gauge(&mut z[1..=n], components, group, |k| {
+    fix_gauge(&mut it.z[1..=n], components, group, |k| {
         prior.as_ref().is_some_and(|v| v[k + 1].is_finite())
     });
-    let (w, h) = normals.size();
-    let mut depth = Grid::filled(w, h, f64::NAN);
-    let mut wv_grid = Grid::filled(w, h, f64::NAN);
-    let mut wh_grid = Grid::filled(w, h, f64::NAN);
-    for (k, &p) in problem.pixel.iter().enumerate() {
-        let p = p as usize;
-        let zi = z[k + 1];
-        depth.as_mut_slice()[p] = match projection {
-            Projection::Orthographic { pixel_size } => zi * pixel_size,
-            Projection::Perspective(_) => zi.exp(),
-        };
-        wv_grid.as_mut_slice()[p] = w_u[k + 1];
-        wh_grid.as_mut_slice()[p] = w_v[k + 1];
-    }
+    let (depth, wv_grid, wh_grid) = irls::maps(normals, &problem, projection, &it);
     timings.total = t_start.elapsed().as_secs_f64();
     info.seconds = timings;
     Ok(BiniOutput {

@@ -41,6 +41,7 @@ pub(crate) mod edges;
 mod graph;
 mod multigrid;
 mod refine;
+mod scales;
 
 use std::time::Instant;
 
@@ -49,10 +50,10 @@ use rayon::prelude::*;
 use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection, UnionFind};
 
 use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
-use crossing::{after_merge, boruvka, consensus, crossing_edges, gather, picks, Pairs};
 use edges::{Edges, NO_EDGE};
-use graph::{add_gauge_ridge, cg, gauge_ridge, GraphSystem};
-use multigrid::{mg_cg, mg_cg_csr, mg_cg_strength};
+use graph::gauge_ridge;
+use multigrid::mg_cg_csr;
+use scales::ScaleIrls;
 
 /// Parameters of continuous-components integration; `Default` gives the
 /// paper's DiLiGenT settings.
@@ -252,7 +253,9 @@ pub fn integrate_cc_traced(
     integrate_on_pool(normals, mask, projection, params, &mut |_| {}, Some(trace))
 }
 
-/// [`integrate_cc`]'s work, on the pool.
+/// [`integrate_cc`]'s work, on the pool: the pixel problem, the initial
+/// components and their fill, the scale IRLS with merging ([`scales`]), the
+/// refinement, the gauge and the output maps.
 fn integrate_on_pool(
     normals: &NormalMap,
     mask: &Mask,
@@ -268,61 +271,11 @@ fn integrate_on_pool(
     check(params)?;
     crate::check_mask_size(normals, mask)?;
     crate::check_prior(normals, params.prior.as_ref())?;
-    let domain_params = BiniParams {
-        min_facing_cos: params.min_facing_cos,
-        ..BiniParams::default()
-    };
-    let (domain, excluded, grazing_kept) =
-        crate::domain::domain(normals, mask, projection, &domain_params)?;
-    let (w, h) = normals.size();
-    let mut index = vec![u32::MAX; w * h];
-    let mut pixels = Vec::with_capacity(domain.count());
-    for (g, &inside) in domain.as_slice().iter().enumerate() {
-        if inside {
-            index[g] = pixels.len() as u32;
-            pixels.push(g as u32);
-        }
-    }
-    let n = pixels.len();
-    let unit: Vec<[f64; 3]> = pixels
-        .par_iter()
-        .with_min_len(PAR_MIN)
-        .map(|&g| normalize3(normals.as_slice()[g as usize]))
-        .collect();
-    let (edges, counts) = Edges::new(
-        w,
-        h,
-        &pixels,
-        &index,
-        &unit,
-        k,
-        params.continuity_angle_rad.cos(),
-        params.max_ratio,
-    );
-    // Difference scale per pixel: BiNI's perspective equations are log-depth
-    // differences times about f * (facing cosine).
-    let focal = 0.5 * (k.fx + k.fy);
-    let scale2: Vec<f64> = pixels
-        .par_iter()
-        .with_min_len(PAR_MIN)
-        .zip(&unit)
-        .map(|(&g, &nv)| {
-            let s = focal * facing(k, w, g as usize, nv).max(0.0);
-            s * s
-        })
-        .collect();
-    let prior = prior_log(params.prior.as_ref(), &pixels);
-
-    // Initial components over the surely continuous edges.
-    let mut uf = UnionFind::new(n);
-    for e in 0..edges.len() {
-        if edges.continuous[e] {
-            uf.union(edges.a[e], edges.b[e]);
-        }
-    }
-    let (mut comp, mut n_comp) = uf.labels();
+    let px = Pixels::new(normals, mask, projection, k, params)?;
+    let n = px.pixels.len();
+    let (comp, n_comp) = initial_components(&px.edges, n);
     let t_fill = Instant::now();
-    let (mut f, fill_iters) = fill(&edges, &comp, params.fill_tol);
+    let (f, fill_iters) = fill(&px.edges, &comp, params.fill_tol);
     let mut timings = Timings {
         setup: t_fill.duration_since(t_start).as_secs_f64(),
         solve: t_fill.elapsed().as_secs_f64(),
@@ -331,262 +284,204 @@ fn integrate_on_pool(
     let mut info = BiniInfo {
         initial_energy: f64::NAN,
         pixels: n,
-        components: domain.components().1,
-        excluded,
-        grazing_kept,
+        components: px.domain.components().1,
+        excluded: px.excluded,
+        grazing_kept: px.grazing_kept,
         solver: Solver::Reference,
         continuous_components: n_comp,
-        suspect_edges: counts.suspect,
+        suspect_edges: px.suspect_edges,
         ..BiniInfo::default()
     };
     info.cg_iterations.push(fill_iters);
 
-    let mut s = vec![0.0; n_comp];
-    let mut cross = gather(&edges, &crossing_edges(&edges, &comp), &f, &comp, &scale2);
-    let mut pairs = Pairs::new(&cross, n_comp);
-    let mut agree = consensus(
-        &cross,
-        &pairs,
-        params.consensus_width,
-        params.consensus_min_edges,
-        params.consensus_contested,
-    );
-    let mut since_merge = 0usize;
-    let mut energy_prev = f64::INFINITY;
-    let mut weights = Vec::new();
-    let mut iteration = 0;
-    while !cross.is_empty() && iteration < params.max_iter {
-        iteration += 1;
-        since_merge += 1;
-        let t0 = Instant::now();
-        // Edge weights: uniform right after a merge, then bilateral times
-        // the soft outlier factor.
-        let uniform = since_merge == 1;
-        cross
-            .par_iter()
-            .with_min_len(PAR_MIN)
-            .zip(agree.par_iter())
-            .map(|(x, &g)| x.weight(&s, params.k, uniform) * g)
-            .collect_into_vec(&mut weights);
-        // The component system: sum_e W_e (s_A - s_B - c_e)^2 (+ prior).
-        let mut diag = vec![0.0; n_comp];
-        let mut rhs = vec![0.0; n_comp];
-        pairs.weights.iter_mut().for_each(|v| *v = 0.0);
-        for ((x, &wt), &pair) in cross.iter().zip(&weights).zip(&pairs.of_edge) {
-            let (ca, cb) = (x.ca as usize, x.cb as usize);
-            let c = x.target;
-            diag[ca] += wt;
-            diag[cb] += wt;
-            rhs[ca] += wt * c;
-            rhs[cb] -= wt * c;
-            pairs.weights[pair as usize] += wt;
-        }
-        if let Some((pv, lambda)) = &prior {
-            for i in 0..n {
-                if pv[i].is_finite() {
-                    let c = comp[i] as usize;
-                    diag[c] += lambda;
-                    rhs[c] += lambda * (pv[i] - f[i]);
-                }
-            }
-        }
-        add_gauge_ridge(&mut diag);
-        let t1 = Instant::now();
-        let sys = GraphSystem {
-            pairs: &pairs.ends,
-            weights: &pairs.weights,
-            diag: &diag,
-        };
-        // The first solve after a merge starts cold with uniform weights:
-        // from MG_COLD_COMPONENTS pairwise multigrid's ground (plant, 155k
-        // components: 11 iterations against Jacobi's 604). Reweighted solves
-        // start warm. From MG_STRONG_COMPONENTS the rest use the multigrid
-        // that aggregates strong couplings only.
-        let (cg_iters, cg_ok) = if since_merge == 1 && n_comp >= MG_COLD_COMPONENTS {
-            mg_cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
-        } else if n_comp >= MG_STRONG_COMPONENTS {
-            mg_cg_strength(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER, STRONG)
-        } else {
-            cg(&sys, &rhs, &mut s, params.cg_tol, CG_MAX_ITER)
-        };
-        let t2 = Instant::now();
-        // Fixed chunks, summed in order: the same energy on any thread count.
-        let partial: Vec<f64> = cross
-            .par_chunks(PAR_MIN)
-            .zip(weights.par_chunks(PAR_MIN))
-            .map(|(xs, ws)| {
-                xs.iter()
-                    .zip(ws)
-                    .map(|(x, &wt)| {
-                        let r = x.residual(&s);
-                        wt * r * r
-                    })
-                    .sum::<f64>()
-            })
-            .collect();
-        let mut energy: f64 = partial.iter().sum();
-        if let Some((pv, lambda)) = &prior {
-            energy += pv
-                .iter()
-                .zip(f.iter().zip(&comp))
-                .filter(|(p, _)| p.is_finite())
-                .map(|(p, (fi, &c))| {
-                    let x = fi + s[c as usize];
-                    lambda * (x - p) * (x - p)
-                })
-                .sum::<f64>();
-        }
-        let relative_change = if energy_prev.is_finite() && energy_prev > 0.0 {
-            (energy - energy_prev).abs() / energy_prev
-        } else {
-            f64::INFINITY
-        };
-        info.iterations = iteration;
-        info.energies.push(energy);
-        info.cg_iterations.push(cg_iters);
-        if !cg_ok {
-            info.cg_capped += 1;
-        }
-        progress(&Progress {
-            iteration,
-            max_iter: params.max_iter,
-            energy,
-            relative_change,
-            cg_iterations: cg_iters,
-        });
-        energy_prev = energy;
-        let merging = since_merge >= params.merge_every
-            || (since_merge >= 2 && relative_change < params.merge_tol);
-        if let Some(t) = trace.as_mut() {
-            t(&CcTrace {
-                iteration,
-                uniform,
-                merging,
-                n_comp,
-                pixels: &pixels,
-                comp: &comp,
-                ends: cross
-                    .iter()
-                    .map(|x| {
-                        let e = x.edge as usize;
-                        (pixels[edges.a[e] as usize], pixels[edges.b[e] as usize])
-                    })
-                    .collect(),
-                residual: cross.iter().map(|x| x.residual(&s)).collect(),
-                weight: &weights,
-                agree: &agree,
-                picks: if merging {
-                    picks(&cross, &agree, &s, n_comp)
-                } else {
-                    Vec::new()
-                },
-            });
-        }
-        if merging {
-            let (relabel, count) = boruvka(&cross, &agree, &s, n_comp);
-            // The pixels' log depth u = f + s[comp] becomes the new fill.
-            add_scales(&mut f, &comp, &s);
-            comp.iter_mut().for_each(|c| *c = relabel[*c as usize]);
-            cross = after_merge(&cross, &s, &relabel);
-            n_comp = count;
-            s = vec![0.0; n_comp];
-            pairs = Pairs::new(&cross, n_comp);
-            agree = consensus(
-                &cross,
-                &pairs,
-                params.consensus_width,
-                params.consensus_min_edges,
-                params.consensus_contested,
-            );
-            since_merge = 0;
-            energy_prev = f64::INFINITY;
-            info.merges += 1;
-        }
-        timings.assemble += (t1 - t0).as_secs_f64();
-        timings.solve += (t2 - t1).as_secs_f64();
-        timings.weights += t2.elapsed().as_secs_f64();
-    }
-    // The pixels' log depth: the fill as it stands right after a merge (or
-    // without one), else the fill plus the last scales.
-    let mut u = f;
-    if since_merge > 0 {
-        add_scales(&mut u, &comp, &s);
+    let mut irls = ScaleIrls::new(&px, f, comp, n_comp, params);
+    while !irls.cross.is_empty() && irls.iteration < params.max_iter {
+        irls.step(&px, params, &mut info, &mut timings, progress, &mut trace);
     }
     // Converged: every component merged into one per connected part.
-    info.converged = cross.is_empty() && info.cg_capped == 0;
+    info.converged = irls.cross.is_empty() && info.cg_capped == 0;
+    let mut u = irls.log_depth();
     let t_refine = Instant::now();
-    let refine_iters = refine::refine(
-        &edges,
+    info.refine_cg_iterations = refine::refine(
+        &px.edges,
         &mut u,
-        prior.as_ref(),
+        px.prior.as_ref(),
         params.refine_iterations,
         params.fill_tol,
     );
-    info.refine_cg_iterations = refine_iters;
     timings.solve += t_refine.elapsed().as_secs_f64();
-
-    // Gauge per connected part of the edge graph (see the crate docs). When
-    // no edge crosses between components any more, the components are those
-    // parts (each grew along edges from a connected start); otherwise the
-    // parts are found afresh.
-    let found;
-    let (part, n_part): (&[u32], usize) = if cross.is_empty() {
-        (&comp, n_comp)
-    } else {
-        let mut guf = UnionFind::new(n);
-        for e in 0..edges.len() {
-            guf.union(edges.a[e], edges.b[e]);
-        }
-        found = guf.labels();
-        (&found.0, found.1)
-    };
-    let mut gauged = u.clone();
-    crate::fix_gauge(
-        &mut gauged,
-        n_part,
-        |i| part[i] as usize,
-        |i| prior.as_ref().is_some_and(|(pv, _)| pv[i].is_finite()),
-    );
-    let mut depth = Grid::filled(w, h, f64::NAN);
-    let mut wv = Grid::filled(w, h, f64::NAN);
-    let mut wh = Grid::filled(w, h, f64::NAN);
-    let diff = |d: usize, i: usize| {
-        let e = edges.dirs[8 * i + d];
-        if e == NO_EDGE {
-            0.0
-        } else {
-            residual(&edges, &u, e as usize)
-        }
-    };
-    // Per unknown: depth and BiNI's weights of its "up" / "right" equations,
-    // from the final residuals of the four 4-neighbour edges.
-    let values: Vec<[f64; 3]> = (0..n)
-        .into_par_iter()
-        .with_min_len(PAR_MIN)
-        .map(|i| {
-            let (right, down, left, up) = (diff(0, i), diff(2, i), diff(4, i), diff(6, i));
-            [
-                gauged[i].exp(),
-                sigmoid(scale2[i] * (down * down - up * up), params.k),
-                sigmoid(scale2[i] * (left * left - right * right), params.k),
-            ]
-        })
-        .collect();
-    for (&g, v) in pixels.iter().zip(&values) {
-        let g = g as usize;
-        depth.as_mut_slice()[g] = v[0];
-        wv.as_mut_slice()[g] = v[1];
-        wh.as_mut_slice()[g] = v[2];
-    }
+    let gauged = gauge(&px, &irls, &u);
+    let (depth, weights_vertical, weights_horizontal) = px.maps(&u, &gauged, params.k);
     timings.total = t_start.elapsed().as_secs_f64();
     info.seconds = timings;
     Ok(BiniOutput {
         depth,
-        weights_vertical: wv,
-        weights_horizontal: wh,
-        domain,
+        weights_vertical,
+        weights_horizontal,
+        domain: px.domain,
         info,
     })
+}
+
+/// The pixel side of a cc problem: the domain and its pixels, the edges
+/// between them, each pixel's squared difference scale and the prior's log
+/// depth.
+struct Pixels {
+    domain: Mask,
+    excluded: crate::Excluded,
+    grazing_kept: usize,
+    /// Grid size.
+    w: usize,
+    h: usize,
+    /// Grid index of each unknown.
+    pixels: Vec<u32>,
+    edges: Edges,
+    suspect_edges: usize,
+    /// Per unknown: `(f * facing cosine)^2`.
+    scale2: Vec<f64>,
+    /// Per unknown the prior's log depth (NaN: none), and its weight.
+    prior: Option<(Vec<f64>, f64)>,
+}
+
+impl Pixels {
+    fn new(
+        normals: &NormalMap,
+        mask: &Mask,
+        projection: &Projection,
+        k: &Intrinsics,
+        params: &CcParams,
+    ) -> Result<Self, BiniError> {
+        let domain_params = BiniParams {
+            min_facing_cos: params.min_facing_cos,
+            ..BiniParams::default()
+        };
+        let (domain, excluded, grazing_kept) =
+            crate::domain::domain(normals, mask, projection, &domain_params)?;
+        let (w, h) = normals.size();
+        let mut index = vec![u32::MAX; w * h];
+        let mut pixels = Vec::with_capacity(domain.count());
+        for (g, &inside) in domain.as_slice().iter().enumerate() {
+            if inside {
+                index[g] = pixels.len() as u32;
+                pixels.push(g as u32);
+            }
+        }
+        let unit: Vec<[f64; 3]> = pixels
+            .par_iter()
+            .with_min_len(PAR_MIN)
+            .map(|&g| normalize3(normals.as_slice()[g as usize]))
+            .collect();
+        let (edges, counts) = Edges::new(
+            w,
+            h,
+            &pixels,
+            &index,
+            &unit,
+            k,
+            params.continuity_angle_rad.cos(),
+            params.max_ratio,
+        );
+        // Difference scale per pixel: BiNI's perspective equations are log-depth
+        // differences times about f * (facing cosine).
+        let focal = 0.5 * (k.fx + k.fy);
+        let scale2: Vec<f64> = pixels
+            .par_iter()
+            .with_min_len(PAR_MIN)
+            .zip(&unit)
+            .map(|(&g, &nv)| {
+                let s = focal * facing(k, w, g as usize, nv).max(0.0);
+                s * s
+            })
+            .collect();
+        let prior = prior_log(params.prior.as_ref(), &pixels);
+        Ok(Pixels {
+            domain,
+            excluded,
+            grazing_kept,
+            w,
+            h,
+            pixels,
+            edges,
+            suspect_edges: counts.suspect,
+            scale2,
+            prior,
+        })
+    }
+
+    /// The depth map `exp(gauged)` and BiNI's weights of each pixel's "up"
+    /// and "right" equations from the final residuals `u` of its four
+    /// 4-neighbour edges, on the grid (NaN outside the domain).
+    fn maps(&self, u: &[f64], gauged: &[f64], k: f64) -> (Grid<f64>, Grid<f64>, Grid<f64>) {
+        let edges = &self.edges;
+        let mut depth = Grid::filled(self.w, self.h, f64::NAN);
+        let mut wv = Grid::filled(self.w, self.h, f64::NAN);
+        let mut wh = Grid::filled(self.w, self.h, f64::NAN);
+        let diff = |d: usize, i: usize| {
+            let e = edges.dirs[8 * i + d];
+            if e == NO_EDGE {
+                0.0
+            } else {
+                residual(edges, u, e as usize)
+            }
+        };
+        let values: Vec<[f64; 3]> = (0..self.pixels.len())
+            .into_par_iter()
+            .with_min_len(PAR_MIN)
+            .map(|i| {
+                let (right, down, left, up) = (diff(0, i), diff(2, i), diff(4, i), diff(6, i));
+                [
+                    gauged[i].exp(),
+                    sigmoid(self.scale2[i] * (down * down - up * up), k),
+                    sigmoid(self.scale2[i] * (left * left - right * right), k),
+                ]
+            })
+            .collect();
+        for (&g, v) in self.pixels.iter().zip(&values) {
+            let g = g as usize;
+            depth.as_mut_slice()[g] = v[0];
+            wv.as_mut_slice()[g] = v[1];
+            wh.as_mut_slice()[g] = v[2];
+        }
+        (depth, wv, wh)
+    }
+}
+
+/// The components of the surely continuous edges: (label per unknown,
+/// count).
+fn initial_components(edges: &Edges, n: usize) -> (Vec<u32>, usize) {
+    let mut uf = UnionFind::new(n);
+    for e in 0..edges.len() {
+        if edges.continuous[e] {
+            uf.union(edges.a[e], edges.b[e]);
+        }
+    }
+    uf.labels()
+}
+
+/// `u` with a free offset fixed per connected part of the edge graph (see
+/// the crate docs). When no edge crosses between components any more, the
+/// components are those parts (each grew along edges from a connected
+/// start); otherwise the parts are found afresh.
+fn gauge(px: &Pixels, irls: &ScaleIrls, u: &[f64]) -> Vec<f64> {
+    let found;
+    let (part, n_part): (&[u32], usize) = if irls.cross.is_empty() {
+        (&irls.comp, irls.n_comp)
+    } else {
+        let mut guf = UnionFind::new(px.pixels.len());
+        for e in 0..px.edges.len() {
+            guf.union(px.edges.a[e], px.edges.b[e]);
+        }
+        found = guf.labels();
+        (&found.0, found.1)
+    };
+    let mut gauged = u.to_vec();
+    crate::fix_gauge(
+        &mut gauged,
+        n_part,
+        |i| part[i] as usize,
+        |i| px.prior.as_ref().is_some_and(|(pv, _)| pv[i].is_finite()),
+    );
+    gauged
 }
 
 /// `v_i += s[comp_i]` for every pixel (the scale IRLS only needs the
