@@ -1,69 +1,15 @@
-//! Graph helpers for continuous-components integration: union-find, the
-//! weighted graph Laplacian in compressed rows, and Jacobi CG on it (the
+//! Graph helpers for continuous-components integration: the weighted graph
+//! Laplacian in compressed rows, and Jacobi CG on it (the
 //! multigrid preconditioner is in [`super::multigrid`]).
 
 use rayon::prelude::*;
 
+pub(crate) use crate::csr::Csr;
 use crate::pcg::{self, CgWork, Operator};
 
 /// Rows per task of the two-thread vector work, and the fixed chunk of its
 /// sums (the same result on any number of threads).
 pub(super) const VEC_CHUNK: usize = 4096;
-
-/// Disjoint sets with path halving and union by size.
-pub(crate) struct UnionFind {
-    parent: Vec<u32>,
-    size: Vec<u32>,
-}
-
-impl UnionFind {
-    pub fn new(n: usize) -> Self {
-        Self {
-            parent: (0..n as u32).collect(),
-            size: vec![1; n],
-        }
-    }
-
-    pub fn find(&mut self, mut x: u32) -> u32 {
-        while self.parent[x as usize] != x {
-            let p = self.parent[x as usize];
-            self.parent[x as usize] = self.parent[p as usize];
-            x = self.parent[x as usize];
-        }
-        x
-    }
-
-    /// Joins the sets of `a` and `b`; true when they were different.
-    pub fn union(&mut self, a: u32, b: u32) -> bool {
-        let (mut ra, mut rb) = (self.find(a), self.find(b));
-        if ra == rb {
-            return false;
-        }
-        if self.size[ra as usize] < self.size[rb as usize] {
-            std::mem::swap(&mut ra, &mut rb);
-        }
-        self.parent[rb as usize] = ra;
-        self.size[ra as usize] += self.size[rb as usize];
-        true
-    }
-
-    /// Dense labels `0..count` per element, in order of first appearance.
-    pub fn labels(&mut self) -> (Vec<u32>, usize) {
-        let n = self.parent.len();
-        let mut root_label = vec![u32::MAX; n];
-        let mut labels = vec![0u32; n];
-        let mut count = 0u32;
-        for i in 0..n {
-            let r = self.find(i as u32) as usize;
-            if root_label[r] == u32::MAX {
-                root_label[r] = count;
-                count += 1;
-            }
-            labels[i] = root_label[r];
-        }
-        (labels, count as usize)
-    }
-}
 
 /// A symmetric matrix `A = diag - sum_pairs w (e_i e_j' + e_j e_i')`: a
 /// weighted graph Laplacian plus whatever the caller adds on the diagonal.
@@ -179,14 +125,14 @@ impl Operator for CsrOp {
             Some(col16) => {
                 for (i, yi) in (a..b).zip(y.iter_mut()) {
                     let r = m.row(i);
-                    let s = m.diag[i] * x[i] - row_dot(&col16[r.clone()], &m.val[r], x);
+                    let s = m.diag[i] * x[i] + row_dot(&col16[r.clone()], &m.val[r], x);
                     *yi = s;
                     dot += x[i] * s;
                 }
             }
             None => {
                 for (i, yi) in (a..b).zip(y.iter_mut()) {
-                    let s = m.diag[i] * x[i] - m.row_dot(i, x);
+                    let s = m.diag[i] * x[i] + m.row_dot(i, x);
                     *yi = s;
                     dot += x[i] * s;
                 }
@@ -196,67 +142,10 @@ impl Operator for CsrOp {
     }
 }
 
-/// A symmetric matrix `A = diag(d) - W` in compressed rows: `W` holds the
-/// (positive) edge weights, both triangles.
-pub(super) struct Csr {
-    pub ptr: Vec<u32>,
-    pub col: Vec<u32>,
-    pub val: Vec<f64>,
-    pub diag: Vec<f64>,
-    /// `1 / diag`, 0 where the diagonal is not positive (rows the smoother
-    /// leaves alone).
-    pub inv_diag: Vec<f64>,
-}
-
+/// The continuous-components kernels on the shared matrix type: Gauss-Seidel,
+/// products and residuals over the four-accumulator [`row_dot`] (`val`
+/// holds `A`'s entries, `-w` per pair).
 impl Csr {
-    pub(super) fn new(ptr: Vec<u32>, col: Vec<u32>, val: Vec<f64>, diag: Vec<f64>) -> Self {
-        let inv_diag = diag
-            .iter()
-            .map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 })
-            .collect();
-        Csr {
-            ptr,
-            col,
-            val,
-            diag,
-            inv_diag,
-        }
-    }
-
-    /// From unique pairs `(i, j)`, `i != j`, with weights.
-    pub(super) fn from_pairs(diag: Vec<f64>, pairs: &[(u32, u32)], weights: &[f64]) -> Self {
-        let n = diag.len();
-        let mut count = vec![0u32; n + 1];
-        for &(i, j) in pairs {
-            count[i as usize + 1] += 1;
-            count[j as usize + 1] += 1;
-        }
-        for i in 0..n {
-            count[i + 1] += count[i];
-        }
-        let ptr = count.clone();
-        let mut fill = count;
-        let m = ptr[n] as usize;
-        let (mut col, mut val) = (vec![0u32; m], vec![0.0; m]);
-        for (&(i, j), &w) in pairs.iter().zip(weights) {
-            for (a, b) in [(i, j), (j, i)] {
-                let k = fill[a as usize] as usize;
-                col[k] = b;
-                val[k] = w;
-                fill[a as usize] += 1;
-            }
-        }
-        Csr::new(ptr, col, val, diag)
-    }
-
-    pub(super) fn n(&self) -> usize {
-        self.diag.len()
-    }
-
-    pub(super) fn row(&self, i: usize) -> std::ops::Range<usize> {
-        self.ptr[i] as usize..self.ptr[i + 1] as usize
-    }
-
     /// One Gauss-Seidel sweep, forward or backward.
     pub(super) fn gauss_seidel(&self, b: &[f64], x: &mut [f64], forward: bool) {
         let n = self.n();
@@ -267,7 +156,7 @@ impl Csr {
             if m == 0.0 {
                 continue;
             }
-            x[i] = (b[i] + self.row_dot(i, x)) * m;
+            x[i] = (b[i] - self.row_dot(i, x)) * m;
         }
     }
 
@@ -278,7 +167,7 @@ impl Csr {
         bc.iter_mut().for_each(|v| *v = 0.0);
         for (i, &c) in agg.iter().enumerate() {
             if c != u32::MAX {
-                bc[c as usize] += b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
+                bc[c as usize] += b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
             }
         }
     }
@@ -295,14 +184,14 @@ impl Csr {
     pub(super) fn apply(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.n());
         for (i, yi) in y.iter_mut().enumerate() {
-            *yi = self.diag[i] * x[i] - self.row_dot(i, x);
+            *yi = self.diag[i] * x[i] + self.row_dot(i, x);
         }
     }
 
     pub(super) fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
         assert_eq!(x.len(), self.n());
         for i in 0..self.n() {
-            r[i] = b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
+            r[i] = b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
         }
     }
 
@@ -314,7 +203,7 @@ impl Csr {
             let start = c * VEC_CHUNK;
             for (k, ri) in rc.iter_mut().enumerate() {
                 let i = start + k;
-                *ri = b[i] - self.diag[i] * x[i] + self.row_dot(i, x);
+                *ri = b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
             }
         });
     }
@@ -326,7 +215,7 @@ impl Csr {
             let start = c * VEC_CHUNK;
             for (k, yi) in yc.iter_mut().enumerate() {
                 let i = start + k;
-                *yi = self.diag[i] * x[i] - self.row_dot(i, x);
+                *yi = self.diag[i] * x[i] + self.row_dot(i, x);
             }
         });
     }
@@ -391,18 +280,6 @@ pub(super) fn row_dot_from<C: ColumnIndex>(
 mod tests {
     use super::test_support::*;
     use super::*;
-
-    #[test]
-    fn union_find_labels() {
-        let mut uf = UnionFind::new(6);
-        assert!(uf.union(0, 2));
-        assert!(uf.union(4, 2));
-        assert!(!uf.union(0, 4));
-        assert!(uf.union(1, 5));
-        let (labels, count) = uf.labels();
-        assert_eq!(count, 3);
-        assert_eq!(labels, vec![0, 1, 0, 2, 0, 1]);
-    }
 
     #[test]
     fn cg_solves_a_path_laplacian_up_to_its_gauge() {
