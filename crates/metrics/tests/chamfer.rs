@@ -1,6 +1,6 @@
-//! Laws of the point-set scores (`chamfer`), the DTU protocol's scores on a
-//! small sphere, and a timing of it at full scale (`#[ignore]`d; run with
-//! `cargo test -p relief-metrics --release --test chamfer -- --ignored --nocapture`).
+//! Laws of the point-set scores (`chamfer`) and the DTU protocol's scores on a
+//! small sphere. Its timing at DTU scale (1 M mesh vertices against 2 M GT
+//! points) is `recon bench dtu`.
 
 mod common;
 
@@ -137,55 +137,6 @@ fn dtu_protocol_on_a_small_sphere() {
     assert!(
         s.pred_points_evaluated > 1000 && s.gt_points_evaluated > 1000,
         "{s:?}"
-    );
-    assert!(s.accuracy_mm < 0.2 && s.completeness_mm < 0.3, "{s:?}");
-}
-
-#[test]
-#[ignore = "a timing run at DTU scale (about 10 s on 2 cores), not a test: read its printed seconds with --ignored --nocapture; its score bounds run in dtu_protocol_on_a_small_sphere"]
-fn dtu_protocol_at_full_scale() {
-    // A DTU-sized object: a sphere of radius 150 mm, 1000 x 1000 vertices
-    // (about 1 M, 2 M triangles, edges 0.5-0.9 mm, 4 grid samples per
-    // triangle), against 2 M ground-truth points on it; 2 mm voxels, the
-    // bottom 50 mm unobservable, the ground plane 130 mm below the centre.
-    let centre = [0.0, 0.0, 700.0];
-    let mesh = sphere(centre, 150.0, 1000, 1000);
-    let gt = sample_mesh_uniform(&sphere(centre, 150.0, 1500, 1500), 2_000_000, 17);
-    let n = 160;
-    let origin = centre.map(|c| c - 160.0);
-    let mut data = Vec::with_capacity(n * n * n);
-    for k in 0..n {
-        for _ in 0..n * n {
-            data.push(origin[2] + 2.0 * k as f64 > centre[2] - 100.0);
-        }
-    }
-    let observable = VoxelMask::new([n; 3], origin, 2.0, data).unwrap();
-    let plane = [0.0, 0.0, 1.0, -(centre[2] - 130.0)];
-    let s = dtu_evaluate(&mesh, &gt, &observable, plane, &DtuParams::default()).unwrap();
-    let t = s.seconds;
-    println!(
-        "DTU protocol, {} vertices / {} triangles vs {} GT points, {} threads",
-        mesh.vertex_count(),
-        mesh.triangle_count(),
-        gt.len(),
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    );
-    println!(
-        "points: {} sampled, {} thinned, {} in box, {} evaluated; {} GT above the plane",
-        s.pred_points_sampled,
-        s.pred_points_thinned,
-        s.pred_points_in_box,
-        s.pred_points_evaluated,
-        s.gt_points_evaluated
-    );
-    println!(
-        "seconds: sampling {:.2}, thinning {:.2}, selection {:.2}, accuracy NN {:.2}, \
-         completeness NN {:.2}, total {:.2} (target < 10 on 2 cores)",
-        t.sampling, t.thinning, t.selection, t.accuracy_nn, t.completeness_nn, t.total
-    );
-    println!(
-        "scores: accuracy {:.4} mm, completeness {:.4} mm, chamfer {:.4} mm, F {:.4}",
-        s.accuracy_mm, s.completeness_mm, s.chamfer_mm, s.fscore
     );
     assert!(s.accuracy_mm < 0.2 && s.completeness_mm < 0.3, "{s:?}");
 }

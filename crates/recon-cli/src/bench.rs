@@ -19,6 +19,8 @@ pub enum BenchCommand {
     Diligent(BenchDiligentArgs),
     /// A DTU-style scene: TSDF fusion, marching cubes and DTU-protocol evaluation seconds, and the protocol at scale.
     Dtu(crate::bench_dtu::BenchDtuArgs),
+    /// The DiLiGenT-style photometric render of a mesh: rasterisation, every light with and without cast shadows.
+    Render(crate::bench_render::BenchRenderArgs),
     /// The surfel training step on a scan: seconds per iteration, forward/backward split, ns per splat-pixel evaluation, peak memory.
     Surfel(crate::bench_surfel::BenchSurfelArgs),
     /// StableNormal's YOSO step stage by stage (VAE encode, ControlNet, UNet, VAE decode), peak memory.
@@ -32,6 +34,7 @@ impl BenchCommand {
         match self {
             BenchCommand::Diligent(a) => a.run(),
             BenchCommand::Dtu(a) => a.run(),
+            BenchCommand::Render(a) => a.run(),
             BenchCommand::Surfel(a) => a.run(),
             #[cfg(feature = "stablenormal")]
             BenchCommand::Normals(a) => a.run(),
@@ -52,7 +55,7 @@ pub struct BenchDiligentArgs {
     pub repeats: usize,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n % 2 == 1 {

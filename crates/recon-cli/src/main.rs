@@ -9,6 +9,7 @@ mod bench;
 mod bench_dtu;
 #[cfg(feature = "stablenormal")]
 mod bench_normals;
+mod bench_render;
 mod bench_surfel;
 mod diligent;
 mod dtu;

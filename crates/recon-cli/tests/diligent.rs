@@ -394,3 +394,49 @@ fn synth_mesh_reads_gltf_as_it_reads_the_same_obj() {
         .fold(0.0, f64::max);
     assert!(worst < 1e-4, "largest normal difference {worst}");
 }
+
+/// `recon bench render` renders Spot with a few lights and prints one line
+/// with the three medians; a light count outside DiLiGenT's 96 is refused.
+#[test]
+fn bench_render_prints_its_timings_and_refuses_bad_light_counts() {
+    let spot = shared("data/keenan-spot/spot_triangulated.obj");
+    let out = ok(recon(&[
+        "bench",
+        "render",
+        "--mesh",
+        s(&spot),
+        "--lights",
+        "2",
+        "--repeats",
+        "1",
+    ]));
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("recon bench render:"))
+        .unwrap_or_else(|| panic!("no timing line in {out}"));
+    assert!(
+        line.contains("612 x 512") && line.contains("2 lights"),
+        "{line}"
+    );
+    for key in ["rasterise", "with cast shadows", "without"] {
+        assert!(line.contains(key), "{key} missing: {line}");
+    }
+    let pixels: usize = line
+        .split(", ")
+        .find_map(|part| part.strip_suffix(" mask pixels"))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no pixel count in {line}"));
+    assert!(
+        pixels > 10_000,
+        "Spot fills 0.8 of the view: {pixels} pixels"
+    );
+    let err = common::fails(recon(&[
+        "bench",
+        "render",
+        "--mesh",
+        s(&spot),
+        "--lights",
+        "97",
+    ]));
+    assert!(err.contains("--lights must be 1-96"), "{err}");
+}

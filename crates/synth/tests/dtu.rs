@@ -6,7 +6,6 @@
 mod common;
 
 use std::sync::OnceLock;
-use std::time::Instant;
 
 use relief_geom::{cross3, dot3, norm3, normalize3, sub3, Grid, Mask, NormalMap, Projection};
 use relief_synth::{
@@ -603,62 +602,5 @@ fn the_observable_volume_is_deterministic() {
         let (a, b) = (volume(), volume());
         assert!(a.data.iter().any(|&v| v), "something is observed");
         assert_eq!(a, b);
-    }
-}
-
-/// The timings of the brief: 49 views of the bunny at 400 x 300 and at
-/// 1600 x 1200. `cargo test -p relief-synth --release --test dtu --
-/// --ignored --nocapture`.
-#[test]
-#[ignore = "a timing run (minutes at 1600 x 1200), not a test: read its printed seconds with --ignored --nocapture; the volume's determinism is tested by the_observable_volume_is_deterministic"]
-fn bunny_49_views_timing() {
-    let mesh = relief_io::read_obj(&shared_data("stanford-bunny/stanford-bunny.obj")).unwrap();
-    for (w, h) in [(400, 300), (1600, 1200)] {
-        let params = DtuSceneParams {
-            width: w,
-            height: h,
-            ..DtuSceneParams::default()
-        };
-        let t0 = Instant::now();
-        let scene = render_dtu_scene(&mesh, &params);
-        let t = t0.elapsed().as_secs_f64();
-        let fraction: f64 = scene
-            .masks
-            .iter()
-            .map(|m| m.count() as f64 / m.len() as f64)
-            .sum::<f64>()
-            / 49.0;
-        // The two ground-truth steps again, on their own.
-        let t1 = Instant::now();
-        let (lo, hi) = scene.observable.bounds();
-        let again = observable_volume(
-            &scene.cameras_mm,
-            &scene.depth,
-            (lo, hi),
-            params.voxel_size_mm,
-            params.observable_margin_mm,
-        );
-        let t_volume = t1.elapsed().as_secs_f64();
-        assert!(again.data.iter().any(|&v| v));
-        let t2 = Instant::now();
-        let (samples, _) = sample_mesh_surface(&scene.object_mm, params.gt_spacing_mm);
-        let t_samples = t2.elapsed().as_secs_f64();
-        println!(
-            "  of which observability volume {t_volume:.2} s, {} surface samples {t_samples:.2} s",
-            samples.len()
-        );
-        let v = &scene.observable;
-        println!(
-            "bunny {w}x{h}, 49 views, {} threads: {t:.2} s; mean mask {:.1} %, {} GT points, observable {} of {} voxels ({} x {} x {} at {} mm)",
-            rayon::current_num_threads(),
-            100.0 * fraction,
-            scene.gt_points.len(),
-            v.data.iter().filter(|&&b| b).count(),
-            v.data.len(),
-            v.dims[0],
-            v.dims[1],
-            v.dims[2],
-            v.voxel_size
-        );
     }
 }

@@ -4,8 +4,6 @@
 
 mod common;
 
-use std::time::Instant;
-
 use relief_geom::{dot3, norm3, normalize3, sub3, Grid, Intrinsics, Projection, TriMesh};
 use relief_synth::{
     default_perspective, diligent_camera, diligent_camera_downscaled, diligent_light_intensities,
@@ -526,48 +524,4 @@ fn bunny_cast_shadows_are_clean_and_present() {
     assert!(shadowed(0) < 0.005, "{}", shadowed(0));
     // From a corner light at 40°, the ears and head shadow the body.
     assert!(shadowed(1) > 0.01, "{}", shadowed(1));
-}
-
-/// The timing the task asks for: the bunny at 612 x 512, 96 lights, cast
-/// shadows. `cargo test -p relief-synth --release --test photometric --
-/// --ignored --nocapture`.
-#[test]
-#[ignore = "a timing run at 612 x 512 with 96 lights, not a test: read its printed seconds with --ignored --nocapture"]
-fn bunny_full_size_96_lights_timing() {
-    let (mesh, pose) = fitted("stanford-bunny/stanford-bunny.obj");
-    let (k, w, h) = diligent_camera();
-    let lights = diligent_lights(96);
-    let e = diligent_light_intensities(96, 0);
-    for _ in 0..3 {
-        let t0 = Instant::now();
-        let scene = PhotometricScene::from_mesh(&mesh, &pose, &k, w, h, Shading::Smooth);
-        let t1 = Instant::now();
-        let out = render_photometric(&scene, &lights, &e, &PhotometricParams::default());
-        let t2 = Instant::now();
-        let no_shadows = PhotometricParams {
-            cast_shadows: false,
-            ..PhotometricParams::default()
-        };
-        let out2 = render_photometric(&scene, &lights, &e, &no_shadows);
-        let t3 = Instant::now();
-        println!(
-            "bunny {w}x{h}, {} mask px, {} threads: rasterize {:.3} s, 96 lights with cast shadows {:.3} s, without {:.3} s",
-            out.mask.count(),
-            rayon::current_num_threads(),
-            (t1 - t0).as_secs_f64(),
-            (t2 - t1).as_secs_f64(),
-            (t3 - t2).as_secs_f64()
-        );
-        assert_eq!(out.images.len(), out2.images.len());
-        let occluder = scene.occluder.as_ref().unwrap();
-        let t4 = Instant::now();
-        let map = ShadowMap::new(occluder, lights[0], 1500.0 / k.fx);
-        println!(
-            "  one shadow map ({} x {} texels, {} triangles, serial): {:.1} ms",
-            map.size().0,
-            map.size().1,
-            occluder.triangle_count(),
-            1e3 * t4.elapsed().as_secs_f64()
-        );
-    }
 }

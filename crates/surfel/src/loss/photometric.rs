@@ -584,41 +584,4 @@ mod tests {
         assert_eq!(v0, v1);
         assert_eq!(g0, g1);
     }
-
-    /// Timing at the size of a DTU training view at 1/4 scale (400×300):
-    /// `cargo test -p relief-surfel --release -- --ignored --nocapture photometric_timing`.
-    #[test]
-    #[ignore = "timing, not a check: run by hand with --ignored --nocapture"]
-    fn photometric_timing_400x300() {
-        let (w, h) = (400, 300);
-        let (r, t) = golden_pair(w, h);
-        let mut grad = vec![[0.0; 3]; w * h];
-        let mut scratch = PhotometricScratch::default();
-        let runs = 21;
-        for kept in [false, true] {
-            let mut times = Vec::new();
-            for _ in 0..=runs {
-                let start = std::time::Instant::now();
-                let v = if kept {
-                    photometric_loss_with(&mut scratch, &r, &t, w, h, 0.2, &mut grad)
-                } else {
-                    photometric_loss(&r, &t, w, h, 0.2, &mut grad)
-                };
-                times.push(start.elapsed().as_secs_f64());
-                assert!(v.total.is_finite());
-            }
-            times.remove(0); // warm-up
-            times.sort_by(f64::total_cmp);
-            println!(
-                "{} {w}x{h} ({}): median {:.2} ms over {} runs (min {:.2} ms), {} rayon threads, {} cores",
-                if kept { "photometric_loss_with (kept scratch)" } else { "photometric_loss" },
-                std::any::type_name::<Real>(),
-                times[times.len() / 2] * 1e3,
-                times.len(),
-                times[0] * 1e3,
-                rayon::current_num_threads(),
-                std::thread::available_parallelism().map_or(0, |n| n.get()),
-            );
-        }
-    }
 }
