@@ -8,8 +8,8 @@ use relief_geom::{dot3, norm3, normalize3, sub3, Grid, Intrinsics, Projection, T
 use relief_synth::{
     default_perspective, diligent_camera, diligent_camera_downscaled, diligent_light_intensities,
     diligent_lights, fit_to_view, fully_lit_mask, rasterize, render_photometric, Albedo, Exposure,
-    MeshRender, PhotometricParams, PhotometricScene, Pose, Shading, ShadowMap, Surface,
-    CAMERA_FROM_Y_UP, DILIGENT_OBJECT_DEPTH_MM, FULL_SCALE, IDENTITY_ROTATION,
+    MeshRender, PhotometricParams, PhotometricScene, Pose, Shading, Surface, CAMERA_FROM_Y_UP,
+    DILIGENT_OBJECT_DEPTH_MM, FULL_SCALE, IDENTITY_ROTATION,
 };
 
 use common::{icosphere, shared_data};
