@@ -41,10 +41,25 @@ pub enum MethodArg {
 pub enum SolverArg {
     /// The authors' inner solve (Jacobi PCG, warm start, rtol 1e-3): reproduces their results.
     Reference,
-    /// Each IRLS system solved to a relative residual of 1e-6 (CG preconditioned by algebraic multigrid); IRLS stops when the energy's relative change over 10 steps is below 10 x --tol, or at 300 steps. It ends at a lower BiNI energy, which is not a better surface where parts meet only at depth jumps no normal sees (their relative depths are then unknown: give --depth-prior with a large --lambda1, e.g. 1e6).
+    /// Each IRLS system solved to a relative residual of 1e-6 (CG preconditioned by algebraic multigrid); IRLS stops when the energy's relative change over 10 steps is below 10 x --tol, or at 300 steps. It takes BiNI's energy lower than the reference's inexact steps do, which is not a better surface where parts meet only at depth jumps no normal sees: their relative depths are unknown to every mode (anchor them with --depth-prior: --method cc needs one to three prior pixels per part, this mode with --lambda1 1e6 ten to thirty, on relief's occlusion suite).
     Exact,
     /// Each IRLS system solved directly by sparse Cholesky (faer: ordering and symbolic analysis once, a numeric factorisation per step), with the exact mode's stop rule and cap: the oracle of the exact mode, slower and larger on big masks.
     Direct,
+}
+
+/// A depth prior on fewer than this fraction of the mask is sparse (see
+/// [`IntegrateArgs::warnings`]).
+const SPARSE_PRIOR_FRACTION: f64 = 0.01;
+
+/// (finite positive prior pixels inside the mask, mask pixels).
+pub fn prior_coverage(prior: &DepthMap, mask: &Mask) -> (usize, usize) {
+    let pixels = prior
+        .as_slice()
+        .iter()
+        .zip(mask.as_slice())
+        .filter(|(d, &m)| m && d.is_finite() && **d > 0.0)
+        .count();
+    (pixels, mask.count())
 }
 
 /// Integrate a normal map into depth (NPY, EXR), a mesh (PLY, OBJ), pictures and a JSON report.
@@ -88,7 +103,7 @@ pub struct IntegrateArgs {
     /// Depth prior (npy/npz/exr, NaN = no prior) pulling the result toward known depths.
     #[arg(long)]
     pub depth_prior: Option<PathBuf>,
-    /// Weight of the depth prior: BiNI's lambda1 (default 1e-4) or, for cc, the weight of each prior pixel's log-depth residual against edge weights of about 1 (default 1).
+    /// Weight of the depth prior: BiNI's lambda1 (default 1e-4, the authors': in perspective it is small against the equations' weights, of about (focal length x n_z)^2, so only a dense prior acts; 1e6 with --solver exact for sparse anchors) or, for cc, the weight of each prior pixel's log-depth residual against edge weights of about 1 (default 1).
     #[arg(long, visible_alias = "prior-weight")]
     pub lambda1: Option<f64>,
     /// Exclude pixels whose normal faces the camera less than this cosine (default: keep all, as the reference).
@@ -137,6 +152,9 @@ pub struct Inputs {
 impl IntegrateArgs {
     pub fn run(self) -> Result<()> {
         let report = self.execute()?;
+        for w in report["warnings"].as_array().into_iter().flatten() {
+            eprintln!("bini: warning: {}", w.as_str().unwrap_or_default());
+        }
         if self.json {
             println!("{}", serde_json::to_string_pretty(&report)?);
         } else {
@@ -371,6 +389,7 @@ impl IntegrateArgs {
         let write_seconds = written? + mesh_written?;
         let mut report = report::build(self, &inputs, &out, &mesh, &params);
         report["metrics"] = metrics;
+        report["warnings"] = self.warnings(&inputs).into();
         report::set_seconds(
             &mut report,
             &out,
@@ -385,6 +404,25 @@ impl IntegrateArgs {
         staging.write_report(&report)?;
         staging.commit()?;
         Ok(report)
+    }
+
+    /// What the user should know about this run's input and settings, one
+    /// sentence each (also in `report.json`).
+    fn warnings(&self, inputs: &Inputs) -> Vec<String> {
+        let mut out = Vec::new();
+        if let (Some(prior), MethodArg::Bini) = (&inputs.prior, self.method) {
+            let (pixels, mask) = prior_coverage(prior, &inputs.mask);
+            if pixels > 0 && (pixels as f64) < SPARSE_PRIOR_FRACTION * mask as f64 {
+                out.push(format!(
+                    "the depth prior covers {pixels} of {mask} mask pixels: in BiNI's energy \
+                     a sparse prior pins those pixels rather than moving the parts they lie on \
+                     (on relief's occlusion suite it needs 10-30 pixels per part with \
+                     --solver exact --lambda1 1e6 and makes the reference mode worse); \
+                     --method cc with the same prior needs one to three pixels per part"
+                ));
+            }
+        }
+        out
     }
 
     /// One line naming the problem and, last, the file it comes from.

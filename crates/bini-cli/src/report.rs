@@ -53,6 +53,14 @@ pub fn build(
         "grazing_kept": info.grazing_kept,
         "mesh": { "vertices": mesh.vertex_count(), "triangles": mesh.triangle_count() },
     });
+    if let (Some(prior), Some(depth)) = (&params.prior, &inputs.prior) {
+        let (pixels, mask) = crate::integrate::prior_coverage(depth, &inputs.mask);
+        report["prior"] = json!({
+            "pixels": pixels,
+            "fraction_of_mask": pixels as f64 / mask.max(1) as f64,
+            "weight": prior.weight,
+        });
+    }
     if info.continuous_components > 0 {
         report["cc"] = json!({
             "initial_components": info.continuous_components,

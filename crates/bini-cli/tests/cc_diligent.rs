@@ -180,3 +180,66 @@ fn cc_on_orthographic_input_says_it_needs_a_camera() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("needs a perspective camera"), "{err}");
 }
+
+#[test]
+fn a_sparse_prior_draws_a_warning_for_bini_and_none_for_cc() {
+    // Goblet with 12 GT pixels (0.05 % of its mask), and with every tenth
+    // GT pixel (10 %): BiNI warns about the sparse one only (stderr and
+    // `report.json`), cc about neither; the report records the coverage.
+    let dir = shared("data/bini/Fig7_diligent/goblet");
+    let gt = read_depth(&dir.join("depth_gt.npz"));
+    let mask =
+        relief_io::read_mask(&dir.join("mask.png"), Some((gt.width(), gt.height()))).unwrap();
+    let valid: Vec<usize> = (0..gt.as_slice().len())
+        .filter(|&i| mask.as_slice()[i] && gt.as_slice()[i].is_finite() && gt.as_slice()[i] > 0.0)
+        .collect();
+    let tmp = Scratch::new("sparse_prior_warning");
+    let write = |name: &str, step: usize| {
+        let mut prior = relief_geom::Grid::filled(gt.width(), gt.height(), f64::NAN);
+        for &i in valid.iter().step_by(step) {
+            prior.as_mut_slice()[i] = gt.as_slice()[i];
+        }
+        let path = tmp.join(name);
+        relief_io::write_npy_f32(&path, &prior).unwrap();
+        (path, valid.len().div_ceil(step))
+    };
+    let sparse = write("sparse.npy", valid.len() / 12 + 1);
+    let dense = write("dense.npy", 10);
+    assert_eq!(sparse.1, 12);
+    for (method, (prior, count), warns) in [
+        ("bini", &sparse, true),
+        ("cc", &sparse, false),
+        ("bini", &dense, false),
+    ] {
+        let out = bini_ok([
+            "integrate".as_ref(),
+            dir.join("normal_map.png").as_os_str(),
+            "--mask".as_ref(),
+            dir.join("mask.png").as_os_str(),
+            "-K".as_ref(),
+            dir.join("K.txt").as_os_str(),
+            "--method".as_ref(),
+            method.as_ref(),
+            "--depth-prior".as_ref(),
+            prior.as_os_str(),
+            "--json".as_ref(),
+            "-q".as_ref(),
+            "-o".as_ref(),
+            tmp.join(&format!("{method}_{count}")).as_os_str(),
+        ]);
+        let report = stdout_json(&out);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(report["prior"]["pixels"].as_u64(), Some(*count as u64));
+        let warnings = report["warnings"].as_array().expect("a warnings array");
+        assert_eq!(
+            !warnings.is_empty(),
+            warns,
+            "{method}, {count} prior pixels: {warnings:?}"
+        );
+        assert_eq!(
+            stderr.contains("warning: the depth prior covers"),
+            warns,
+            "{stderr}"
+        );
+    }
+}

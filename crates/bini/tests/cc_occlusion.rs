@@ -11,7 +11,7 @@
 //! the consensus off): occ09 0.234 / 0.388 / 3.289, occ11 0.107 / 0.535 / 0.393
 //! (4.5 s for all six runs).
 
-use relief_bini::{integrate, integrate_cc, BiniParams, CcParams};
+use relief_bini::{integrate, integrate_cc, BiniParams, CcParams, DepthPrior};
 use relief_geom::{DepthMap, Projection};
 use relief_synth::{
     compose_scene, diligent_camera_downscaled, occlusion_suite, rasterize, Pose, Shading,
@@ -78,4 +78,88 @@ fn cc_is_no_worse_than_bini_on_touching_parts() {
             scene.name
         );
     }
+}
+
+/// One ground-truth depth pixel per part: the middle one, in raster order,
+/// of the part's pixels whose 8 neighbours show the same part.
+fn one_pixel_per_part(parts: &relief_geom::Grid<Option<u32>>, gt: &DepthMap) -> DepthMap {
+    let (w, h) = (parts.width(), parts.height());
+    let p = parts.as_slice();
+    let n_parts = p.iter().flatten().max().map_or(0, |&m| m as usize + 1);
+    let mut inner: Vec<Vec<usize>> = vec![Vec::new(); n_parts];
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let i = y * w + x;
+            let Some(k) = p[i] else { continue };
+            let same = (-1isize..=1).all(|dy| {
+                (-1isize..=1).all(|dx| p[(i as isize + dy * w as isize + dx) as usize] == Some(k))
+            });
+            if same && gt.as_slice()[i].is_finite() {
+                inner[k as usize].push(i);
+            }
+        }
+    }
+    let mut prior = relief_geom::Grid::filled(w, h, f64::NAN);
+    for pixels in &inner {
+        let i = pixels[pixels.len() / 2];
+        prior.as_mut_slice()[i] = gt.as_slice()[i];
+    }
+    prior
+}
+
+#[test]
+fn one_prior_pixel_per_part_fixes_separate_parts_for_cc_but_not_for_bini() {
+    // occ02: a box and a sphere that never touch visibly, so no normal tells
+    // their relative depth; at full size every mode is 32 mm off, cc with one
+    // GT pixel per part 0.012 mm, the exact mode with --lambda1 1e6 and the
+    // same pixels still 32 mm (a sparse prior pins its pixels in BiNI's
+    // energy: the CLI warns about it).
+    let (k, w, h) = diligent_camera_downscaled(2);
+    let projection = Projection::Perspective(k);
+    let scene = occlusion_suite()
+        .into_iter()
+        .find(|s| s.name.starts_with("occ02"))
+        .unwrap();
+    let meshes: Vec<_> = scene
+        .parts
+        .iter()
+        .map(|p| p.shape.primitive_mesh().expect("a primitive part"))
+        .collect();
+    let refs: Vec<_> = meshes.iter().collect();
+    let composed = compose_scene(&scene.parts, &refs, &scene.view());
+    let r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
+    let prior = one_pixel_per_part(&composed.part_map(&r.triangle), &r.depth);
+    let n_prior = prior.as_slice().iter().filter(|v| v.is_finite()).count();
+    assert_eq!(n_prior, scene.parts.len());
+    let cc = |prior: Option<DepthPrior>| {
+        let params = CcParams {
+            prior,
+            ..CcParams::default()
+        };
+        let out = integrate_cc(&r.normals, &r.mask, &projection, &params, &mut |_| {}).unwrap();
+        made(&out.depth, &r.depth)
+    };
+    let without = cc(None);
+    let with = cc(Some(DepthPrior {
+        depth: prior.clone(),
+        weight: relief_bini::DEFAULT_CC_PRIOR_WEIGHT,
+    }));
+    let exact = integrate(
+        &r.normals,
+        &r.mask,
+        &projection,
+        &BiniParams {
+            prior: Some(DepthPrior {
+                depth: prior,
+                weight: 1e6,
+            }),
+            ..BiniParams::exact()
+        },
+    )
+    .unwrap();
+    let exact = made(&exact.depth, &r.depth);
+    println!("occ02 at half size: cc {without:.3} mm without prior, {with:.3} with one pixel per part; exact with it {exact:.3}");
+    assert!(without > 10.0, "cc without a prior: {without:.3} mm");
+    assert!(with < 0.5, "cc with one prior pixel per part: {with:.3} mm");
+    assert!(exact > 10.0, "exact with one prior pixel per part: {exact:.3} mm (update the CLI warning and README if this is fixed)");
 }

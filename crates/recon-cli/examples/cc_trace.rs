@@ -43,15 +43,68 @@ fn main() -> anyhow::Result<()> {
     let min_edges: usize = args
         .get(2)
         .map_or(Ok(defaults.consensus_min_edges), |a| a.parse())?;
-    let normals =
-        relief_io::read_normal_map(&dir.join("normal_map.png"), NormalFrame::OpenGl, [false; 3])?
+    // SHIFT="dx,dy": render the scene named by the folder in-process with
+    // f64 normals and the principal point moved by (dx, dy) pixels, as
+    // `occ_subpixel` does, instead of reading its files.
+    let (normals, mask, depth, k, parts) = match std::env::var("SHIFT") {
+        Ok(shift) => {
+            let (dx, dy) = shift.split_once(',').expect("SHIFT=dx,dy");
+            let (dx, dy): (f64, f64) = (dx.parse()?, dy.parse()?);
+            let name = dir.file_name().unwrap().to_string_lossy().to_string();
+            let scene = relief_synth::occlusion_suite()
+                .into_iter()
+                .find(|s| s.name == name)
+                .expect("a scene of the suite");
+            let meshes: Vec<_> = scene
+                .parts
+                .iter()
+                .map(|p| match p.shape {
+                    relief_synth::PartShape::Bunny => relief_io::read_obj(
+                        "../shared/data/stanford-bunny/stanford-bunny.obj".as_ref(),
+                    ),
+                    relief_synth::PartShape::Spot => relief_io::read_obj(
+                        "../shared/data/keenan-spot/spot_triangulated.obj".as_ref(),
+                    ),
+                    s => Ok(s.primitive_mesh().expect("a primitive part")),
+                })
+                .collect::<Result<_, _>>()?;
+            let refs: Vec<_> = meshes.iter().collect();
+            let composed = relief_synth::compose_scene(&scene.parts, &refs, &scene.view());
+            let (mut k, w, h) = relief_synth::diligent_camera_downscaled(1);
+            k.cx += dx;
+            k.cy += dy;
+            let r = relief_synth::rasterize(
+                &composed.mesh,
+                &relief_synth::Pose::IDENTITY,
+                &k,
+                w,
+                h,
+                relief_synth::Shading::Smooth,
+            );
+            let parts: Vec<u8> = composed
+                .part_map(&r.triangle)
+                .as_slice()
+                .iter()
+                .map(|p| p.map_or(0, |p| p as u8 + 1))
+                .collect();
+            (r.normals, r.mask, r.depth, k, parts)
+        }
+        Err(_) => {
+            let normals = relief_io::read_normal_map(
+                &dir.join("normal_map.png"),
+                NormalFrame::OpenGl,
+                [false; 3],
+            )?
             .normals;
-    let (w, h) = normals.size();
-    let mask = relief_io::read_mask(&dir.join("mask.png"), Some((w, h)))?;
-    let depth = relief_io::read_depth(&dir.join("depth_gt.npy"))?;
-    let k = relief_io::read_intrinsics(&dir.join("K.txt"))?;
-    let parts = image::open(dir.join("parts.png"))?.to_luma8();
-    let part = |g: u32| parts.as_raw()[g as usize];
+            let (w, h) = normals.size();
+            let mask = relief_io::read_mask(&dir.join("mask.png"), Some((w, h)))?;
+            let depth = relief_io::read_depth(&dir.join("depth_gt.npy"))?;
+            let k = relief_io::read_intrinsics(&dir.join("K.txt"))?;
+            let parts = image::open(dir.join("parts.png"))?.to_luma8().into_raw();
+            (normals, mask, depth, k, parts)
+        }
+    };
+    let part = |g: u32| parts[g as usize];
     let z = |g: u32| depth.as_slice()[g as usize];
     let params = CcParams {
         consensus_width: width,

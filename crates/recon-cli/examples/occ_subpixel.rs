@@ -16,6 +16,37 @@ use relief_synth::{
     compose_scene, diligent_camera_downscaled, occlusion_suite, rasterize, PartShape, Pose, Shading,
 };
 
+/// Per part: the median log ratio (1e-3) of the truth to the depth after
+/// the global median scale.
+fn part_offsets(depth: &DepthMap, gt: &DepthMap, parts: &[Option<u32>]) -> Vec<f64> {
+    let mut r: Vec<f64> = depth
+        .as_slice()
+        .iter()
+        .zip(gt.as_slice())
+        .filter(|(d, g)| d.is_finite() && g.is_finite() && **g > 0.0 && **d > 0.0)
+        .map(|(d, g)| (g / d).ln())
+        .collect();
+    r.sort_by(f64::total_cmp);
+    let s = r[r.len() / 2];
+    let np = parts.iter().flatten().max().map_or(0, |&m| m as usize + 1);
+    (0..np)
+        .map(|k| {
+            let mut v: Vec<f64> = depth
+                .as_slice()
+                .iter()
+                .zip(gt.as_slice())
+                .zip(parts)
+                .filter(|((d, g), p)| {
+                    **p == Some(k as u32) && d.is_finite() && g.is_finite() && **d > 0.0
+                })
+                .map(|((d, g), _)| (g / d).ln() - s)
+                .collect();
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN) * 1e3
+        })
+        .collect()
+}
+
 /// MADE after one median scale (BiNI's protocol).
 fn made(depth: &DepthMap, gt: &DepthMap) -> f64 {
     let pairs: Vec<(f64, f64)> = depth
@@ -84,6 +115,22 @@ fn main() -> anyhow::Result<()> {
             let bini = integrate(&r.normals, &r.mask, &projection, &BiniParams::default())?;
             let cc = integrate_cc(&r.normals, &r.mask, &projection, &cc_params, &mut |_| {})?;
             let (mb, mc) = (made(&bini.depth, &r.depth), made(&cc.depth, &r.depth));
+            if std::env::var_os("PARTS").is_some() {
+                let parts = composed.part_map(&r.triangle);
+                let fmt = |d: &DepthMap| {
+                    part_offsets(d, &r.depth, parts.as_slice())
+                        .iter()
+                        .map(|v| format!("{v:+.3}"))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                };
+                eprintln!(
+                    "{} {dx}/{dy}: part log offsets (1e-3) BiNI [{}] cc [{}]",
+                    scene.name,
+                    fmt(&bini.depth),
+                    fmt(&cc.depth)
+                );
+            }
             sums[0] += mb;
             sums[1] += mc;
             count += 1;
