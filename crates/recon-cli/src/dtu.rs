@@ -26,6 +26,16 @@ pub enum PriorFrame {
     Opencv,
 }
 
+/// The small preset's training iterations on a scan with masks (2DGS's
+/// 30000-iteration schedule scaled; scan 65 at 400 x 300 in 15.5 min).
+pub const PRESET_ITERATIONS: usize = 7000;
+
+/// The preset on a scan without masks: every pixel, background included,
+/// trains and densifies, so the surfel count and the time per iteration keep
+/// rising (scan 24 at 384 x 384: iteration 2000 of 7000 after 12.8 min, at
+/// 0.57 s/it); 3000 iterations take about 12 min there (0.235 s/it).
+pub const PRESET_ITERATIONS_UNMASKED: usize = 3000;
+
 /// Options of `recon dtu`.
 #[derive(Args, Debug)]
 pub struct DtuArgs {
@@ -41,9 +51,9 @@ pub struct DtuArgs {
     /// Frame of the maps in a --normals folder.
     #[arg(long, value_enum, default_value_t = PriorFrame::Opengl)]
     pub normal_frame: PriorFrame,
-    /// Training iterations (the small preset: 7000; 2DGS: 30000 at --resolution 2). Every milestone of 2DGS's schedule scales with it.
-    #[arg(long, default_value_t = 7000)]
-    pub iterations: usize,
+    /// Training iterations [default: the small preset, 7000 on a scan with masks, 3000 without (every pixel trains then; about 12 min on DTU scan 24 at 384 x 384); 2DGS: 30000 at --resolution 2]. Every milestone of 2DGS's schedule scales with it.
+    #[arg(long)]
+    pub iterations: Option<usize>,
     /// Divide the image size by R (2DGS's -r); default: the factor that brings the width to about 400 px.
     #[arg(long)]
     pub resolution: Option<usize>,
@@ -348,7 +358,13 @@ impl DtuArgs {
             &self.output.join("mesh.ply"),
             std::slice::from_ref(&loaded.folder),
         )?;
-        if self.iterations == 0 {
+        let has_masks = !loaded.scan.masks.is_empty();
+        let iterations = self.iterations.unwrap_or(if has_masks {
+            PRESET_ITERATIONS
+        } else {
+            PRESET_ITERATIONS_UNMASKED
+        });
+        if iterations == 0 {
             bail!("--iterations must be at least 1");
         }
         if self.init_points == 0 {
@@ -373,16 +389,15 @@ impl DtuArgs {
                 self.progressive
             );
         }
-        let half_until = (self.progressive * self.iterations as f64).round() as usize;
+        let half_until = (self.progressive * iterations as f64).round() as usize;
         let half: Vec<TrainView> = if half_until > 0 {
             views.iter().map(|v| v.downscaled(2)).collect()
         } else {
             Vec::new()
         };
         let cam = &loaded.scan.cameras[0];
-        let has_masks = !loaded.scan.masks.is_empty();
         eprintln!(
-            "recon dtu: {} ({}), {} views at {} x {}; {}; normal prior: {}",
+            "recon dtu: {} ({}), {} views at {} x {}; {}; normal prior: {}; {iterations} iterations{}",
             loaded.folder.display(),
             loaded.layout,
             views.len(),
@@ -393,9 +408,14 @@ impl DtuArgs {
             } else {
                 "no masks: training on whole images, no mask loss or culling"
             },
-            loaded.prior_source
+            loaded.prior_source,
+            match (self.iterations, has_masks) {
+                (Some(_), _) => "",
+                (None, true) => " (the preset)",
+                (None, false) => " (the preset without masks)",
+            }
         );
-        let mut params = TrainParams::for_iterations(self.iterations);
+        let mut params = TrainParams::for_iterations(iterations);
         params.seed = self.seed;
         params.lambda_prior = self.prior_weight as relief_surfel::Real;
         params.prior_floor = self.prior_floor as relief_surfel::Real;
@@ -408,7 +428,7 @@ impl DtuArgs {
             "width": cam.width,
             "height": cam.height,
             "normals": loaded.prior_source,
-            "iterations": self.iterations,
+            "iterations": iterations,
             "prior_weight": self.prior_weight,
             "prior_floor": self.prior_floor,
             "init_points": self.init_points,
@@ -450,11 +470,11 @@ impl DtuArgs {
             })?;
             let state = TrainState::from_bytes(&bytes)
                 .map_err(|e| anyhow::anyhow!("{e}: {}", ckpt.display()))?;
-            if state.iteration > self.iterations {
+            if state.iteration > iterations {
                 bail!(
                     "the checkpoint is at iteration {}, past --iterations {}: {}",
                     state.iteration,
-                    self.iterations,
+                    iterations,
                     ckpt.display()
                 );
             }
@@ -494,7 +514,7 @@ impl DtuArgs {
         let bar = if self.quiet {
             ProgressBar::hidden()
         } else {
-            ProgressBar::new(self.iterations as u64)
+            ProgressBar::new(iterations as u64)
         };
         bar.set_style(
             ProgressStyle::with_template("{bar:25} {pos}/{len} {msg} [{elapsed} < {eta}]")
@@ -508,7 +528,7 @@ impl DtuArgs {
         let mut seconds_backward = 0.0;
         let mut seconds_losses = 0.0;
         let mut seconds_update = 0.0;
-        for _ in start_it..self.iterations {
+        for _ in start_it..iterations {
             let now = if trainer.state.iteration < half_until {
                 &half
             } else {
@@ -519,7 +539,7 @@ impl DtuArgs {
             seconds_backward += info.raster.seconds_backward;
             seconds_losses += info.seconds_losses;
             seconds_update += info.seconds_update;
-            if info.iteration % 10 == 0 || info.iteration == self.iterations {
+            if info.iteration % 10 == 0 || info.iteration == iterations {
                 let done = info.iteration - start_it;
                 bar.set_message(format!(
                     "L1 {:.4} SSIM {:.3} dist {:.2e} normal {:.3} prior {:.3} mask {:.3} | {} surfels | {:.3} s/it",
@@ -535,7 +555,7 @@ impl DtuArgs {
             }
             bar.set_position(info.iteration as u64);
             if info.iteration.is_multiple_of(self.checkpoint_every.max(1))
-                || info.iteration == self.iterations
+                || info.iteration == iterations
             {
                 relief_io::write_text(&ckpt_options, &serde_json::to_string_pretty(&options)?)?;
                 relief_io::write_bytes(&ckpt, &trainer.state.to_bytes())?;
@@ -544,7 +564,7 @@ impl DtuArgs {
         }
         bar.finish_and_clear();
         let train_seconds = t_train.elapsed().as_secs_f64();
-        let trained = self.iterations - start_it;
+        let trained = iterations - start_it;
         eprintln!(
             "recon dtu: {trained} iterations in {train_seconds:.1} s ({:.3} s/it), {} surfels",
             train_seconds / trained.max(1) as f64,
@@ -600,7 +620,7 @@ impl DtuArgs {
             "normal_prior": loaded.prior_source,
             "prior_weight": self.prior_weight,
             "prior_floor": self.prior_floor,
-            "iterations": self.iterations,
+            "iterations": iterations,
             "resumed_from": start_it,
             "seed": self.seed,
             "half_resolution_until": half_until,

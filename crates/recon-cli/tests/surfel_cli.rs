@@ -578,6 +578,45 @@ fn a_scan_without_masks_trains_on_whole_images_unscored() {
     assert!(!mesh.triangles.is_empty());
 }
 
+/// The first stderr line of `recon dtu` on `data` with `extra`, then the
+/// process is killed (the preset's training is minutes long).
+fn first_line(data: &Path, out: &Path, extra: &[&str]) -> String {
+    use std::io::BufRead;
+    let mut child = dtu_command(data, out, extra, &[])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("recon runs");
+    let mut line = String::new();
+    std::io::BufReader::new(child.stderr.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    line
+}
+
+#[test]
+fn the_preset_trains_7000_iterations_with_masks_and_3000_without() {
+    let dir = Scratch::new("surfel-preset");
+    let data = dir.0.join("data");
+    synth(&data);
+    let masked = first_line(&data, &dir.0.join("a"), &["--init-points", "2000", "-q"]);
+    assert!(
+        masked.contains("; 7000 iterations (the preset)"),
+        "{masked}"
+    );
+    let chosen = first_line(&data, &dir.0.join("b"), &tiny(&[]));
+    assert!(chosen.trim_end().ends_with("; 20 iterations"), "{chosen}");
+    std::fs::remove_dir_all(data.join("scan1/mask")).unwrap();
+    let unmasked = first_line(&data, &dir.0.join("c"), &["--init-points", "2000", "-q"]);
+    assert!(
+        unmasked.contains("no masks")
+            && unmasked.contains("; 3000 iterations (the preset without masks)"),
+        "{unmasked}"
+    );
+}
+
 #[test]
 fn the_report_names_the_normal_prior() {
     let dir = Scratch::new("surfel-prior");
