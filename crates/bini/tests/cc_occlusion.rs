@@ -14,7 +14,8 @@
 use relief_bini::{integrate, integrate_cc, BiniParams, CcParams, DepthPrior};
 use relief_geom::{DepthMap, Projection};
 use relief_synth::{
-    compose_scene, diligent_camera_downscaled, occlusion_suite, rasterize, Pose, Shading,
+    compose_scene, diligent_camera_downscaled, occlusion_suite, rasterize, ComposedScene,
+    MeshRender, OcclusionScene, Pose, Shading,
 };
 
 /// MADE after one median scale (BiNI's protocol), in the scene's mm.
@@ -31,23 +32,35 @@ fn made(depth: &DepthMap, gt: &DepthMap) -> f64 {
     pairs.iter().map(|(g, d)| (g - s * d).abs()).sum::<f64>() / pairs.len() as f64
 }
 
+/// The suite's scene whose name starts with `name` (primitive parts only),
+/// rendered through `k` at `w x h`.
+fn render(
+    name: &str,
+    k: &relief_geom::Intrinsics,
+    w: usize,
+    h: usize,
+) -> (OcclusionScene, ComposedScene, MeshRender) {
+    let scene = occlusion_suite()
+        .into_iter()
+        .find(|s| s.name.starts_with(name))
+        .unwrap();
+    let meshes: Vec<_> = scene
+        .parts
+        .iter()
+        .map(|p| p.shape.primitive_mesh().expect("a primitive part"))
+        .collect();
+    let refs: Vec<_> = meshes.iter().collect();
+    let composed = compose_scene(&scene.parts, &refs, &scene.view());
+    let r = rasterize(&composed.mesh, &Pose::IDENTITY, k, w, h, Shading::Smooth);
+    (scene, composed, r)
+}
+
 #[test]
 fn cc_is_no_worse_than_bini_on_touching_parts() {
     let (k, w, h) = diligent_camera_downscaled(2);
     let projection = Projection::Perspective(k);
     for name in ["occ09", "occ11"] {
-        let scene = occlusion_suite()
-            .into_iter()
-            .find(|s| s.name.starts_with(name))
-            .unwrap();
-        let meshes: Vec<_> = scene
-            .parts
-            .iter()
-            .map(|p| p.shape.primitive_mesh().expect("a primitive part"))
-            .collect();
-        let refs: Vec<_> = meshes.iter().collect();
-        let composed = compose_scene(&scene.parts, &refs, &scene.view());
-        let r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
+        let (scene, _, r) = render(name, &k, w, h);
         let bini = integrate(&r.normals, &r.mask, &projection, &BiniParams::default()).unwrap();
         let cc = integrate_cc(
             &r.normals,
@@ -116,18 +129,7 @@ fn one_prior_pixel_per_part_fixes_separate_parts_for_cc_but_not_for_bini() {
     // energy: the CLI warns about it).
     let (k, w, h) = diligent_camera_downscaled(2);
     let projection = Projection::Perspective(k);
-    let scene = occlusion_suite()
-        .into_iter()
-        .find(|s| s.name.starts_with("occ02"))
-        .unwrap();
-    let meshes: Vec<_> = scene
-        .parts
-        .iter()
-        .map(|p| p.shape.primitive_mesh().expect("a primitive part"))
-        .collect();
-    let refs: Vec<_> = meshes.iter().collect();
-    let composed = compose_scene(&scene.parts, &refs, &scene.view());
-    let r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
+    let (scene, composed, r) = render("occ02", &k, w, h);
     let prior = one_pixel_per_part(&composed.part_map(&r.triangle), &r.depth);
     let n_prior = prior.as_slice().iter().filter(|v| v.is_finite()).count();
     assert_eq!(n_prior, scene.parts.len());
