@@ -1,23 +1,24 @@
-//! Coarsening: greedy aggregation along strong couplings, the Galerkin
-//! product `P' A P` of the piecewise-constant prolongation, and the
-//! hierarchy of coarse levels down to the dense one.
+//! Coarsening: the Galerkin product `P' A P` of the piecewise-constant
+//! prolongation of an [`Aggregation`], and the hierarchy of coarse levels
+//! down to the dense one.
 
+use super::aggregation::{aggregate_strength, aggregate_strong, match_pairs, Aggregation};
 use super::dense::DenseSemidefinite;
 use super::halves::Halves;
 use super::level::{Level, Rows};
 use super::{COARSEST_MAX, DIAG_FLOOR, UNSET};
 use crate::csr::{aggregate_members, Csr};
 
-/// Relative strength below which a coupling is ignored by aggregation.
-const STRENGTH: f64 = 0.25;
-
 /// The coarse levels from `level` down (each aggregated from the one above
-/// until [`COARSEST_MAX`] unknowns, or until aggregation stalls), the last
-/// one factored densely; `sizes` gets each level's size, `spare` lends
-/// the previous hierarchy's buffers, finest first from the back.
+/// by `aggregation` until [`COARSEST_MAX`] unknowns, or until aggregation
+/// stalls), the last one factored densely; `sizes` gets each level's size,
+/// `spare` lends the previous hierarchy's buffers, finest first from the
+/// back. A level none of whose unknowns is aggregated (every one left to the
+/// smoother) is followed by an empty one.
 pub(super) fn coarse_levels(
     mut level: Level,
     parallel: bool,
+    aggregation: Aggregation,
     spare: &mut Vec<Level>,
     sizes: &mut Vec<usize>,
 ) -> (Vec<Level>, DenseSemidefinite) {
@@ -28,8 +29,23 @@ pub(super) fn coarse_levels(
         if n <= COARSEST_MAX {
             break;
         }
-        let (agg, nc) = aggregate(n, |i, f| level.a.each_in_row(i, f));
-        if nc * 10 > n * 8 {
+        let (agg, nc) = match aggregation {
+            Aggregation::Strength => aggregate_strength(n, |i, f| level.a.each_in_row(i, f)),
+            Aggregation::Strong { theta } => aggregate_strong(&level.a, theta),
+            Aggregation::Pairwise => {
+                // Two rounds of matching: aggregates of about four.
+                let (agg1, nc1) = match_pairs(&level.a);
+                let mut between = Csr::default();
+                galerkin_matrix(&mut between, &mut Vec::new(), &level.a, &agg1, nc1);
+                let (agg2, nc) = match_pairs(&between);
+                let agg = agg1
+                    .iter()
+                    .map(|&c| if c == UNSET { c } else { agg2[c as usize] })
+                    .collect();
+                (agg, nc)
+            }
+        };
+        if nc * 10 > n * aggregation.stall_tenths() {
             break;
         }
         let next = galerkin(
@@ -40,79 +56,30 @@ pub(super) fn coarse_levels(
             |i, f| level.a.each_in_row(i, f),
             spare.pop(),
         );
+        level.partial = agg.contains(&UNSET);
         level.agg = agg;
         level.parallel = parallel;
         coarse.push(level);
         level = next;
     }
     let mut dense = DenseSemidefinite::new(level.n());
-    dense.factor_from(level.n(), &level.a.diag, |i, f| level.a.each_in_row(i, f));
+    let row = |i: usize, f: &mut dyn FnMut(usize, f64)| level.a.each_in_row(i, f);
+    dense.factor_from(level.n(), &level.a.diag, row, aggregation.pin());
     level.parallel = parallel;
     coarse.push(level);
     (coarse, dense)
 }
 
-/// Greedy aggregation along strong couplings; returns the aggregate of each
-/// node and the number of aggregates.
-pub(super) fn aggregate(
-    n: usize,
-    row: impl Fn(usize, &mut dyn FnMut(usize, f64)),
-) -> (Vec<u32>, usize) {
-    let strength_of = |i: usize| {
-        let mut m = 0.0f64;
-        row(i, &mut |_, v| m = m.max(-v));
-        STRENGTH * m
-    };
-    let mut agg = vec![UNSET; n];
-    let mut count = 0u32;
-    let mut strong = Vec::with_capacity(8);
-    // Pass 1: a node whose strong neighbours are all free roots an aggregate.
-    for i in 0..n {
-        if agg[i] != UNSET {
-            continue;
-        }
-        let t = strength_of(i);
-        strong.clear();
-        let mut free = true;
-        row(i, &mut |j, v| {
-            if -v >= t && -v > 0.0 {
-                strong.push(j);
-                if agg[j] != UNSET {
-                    free = false;
-                }
-            }
-        });
-        if free && !strong.is_empty() {
-            agg[i] = count;
-            for &j in &strong {
-                agg[j] = count;
-            }
-            count += 1;
-        }
-    }
-    // Pass 2: join the strongest neighbouring aggregate of pass 1, else alone.
-    let pass1 = agg.clone();
-    for i in 0..n {
-        if agg[i] != UNSET {
-            continue;
-        }
-        let mut best = (0.0f64, UNSET);
-        row(i, &mut |j, v| {
-            if pass1[j] != UNSET && -v > best.0 {
-                best = (-v, pass1[j]);
-            }
-        });
-        if best.1 != UNSET {
-            agg[i] = best.1;
-        } else {
-            agg[i] = count;
-            count += 1;
-        }
-    }
-    (agg, count as usize)
+/// `P' A P` of a level's matrix `a` into `out` and `mid` (see
+/// [`galerkin`]), for the first round of pairwise matching.
+fn galerkin_matrix(out: &mut Csr, mid: &mut Vec<u32>, a: &Csr, agg: &[u32], nc: usize) {
+    let row = |i: usize, f: &mut dyn FnMut(usize, f64)| a.each_in_row(i, f);
+    galerkin_into::<true>(out, mid, a.n(), &a.diag, agg, nc, row);
 }
 
-/// `P' A P` for piecewise-constant `P` given by `agg`.
+/// `P' A P` for piecewise-constant `P` given by `agg` (unknowns with
+/// [`UNSET`] have no coarse counterpart), as a level with the inverse
+/// diagonal floored by [`DIAG_FLOOR`] and its two halves when large.
 pub(super) fn galerkin(
     n: usize,
     diag: &[f64],
@@ -121,34 +88,123 @@ pub(super) fn galerkin(
     row: impl Fn(usize, &mut dyn FnMut(usize, f64)),
     reuse: Option<Level>,
 ) -> Level {
-    let Level {
-        a:
-            Csr {
-                mut ptr,
-                mut col,
-                mut val,
-                diag: mut cdiag,
-                mut inv_diag,
-            },
-        mut mid,
-        mut x,
-        mut b,
-        mut r,
-        mut saved,
-        mut saved_b,
-        ..
-    } = reuse.unwrap_or_else(Level::empty);
+    let mut level = reuse.unwrap_or_else(Level::empty);
+    let (a, mid) = (&mut level.a, &mut level.mid);
+    if agg.contains(&UNSET) {
+        galerkin_into::<true>(a, mid, n, diag, agg, nc, row);
+    } else {
+        galerkin_into::<false>(a, mid, n, diag, agg, nc, row);
+    }
+    for v in [
+        &mut level.x,
+        &mut level.b,
+        &mut level.r,
+        &mut level.saved,
+        &mut level.saved_b,
+    ] {
+        v.clear();
+        v.resize(nc, 0.0);
+    }
+    level.agg.clear();
+    level.partial = false;
+    level.parallel = false;
+    let rows = Rows::of(&level.a, &level.mid, &level.b);
+    level.halves = Halves::new(&rows, nc);
+    level
+}
+
+/// The level of an assembled matrix: each row's entries reordered lower
+/// first (a stable partition), the inverse diagonal floored as in
+/// [`galerkin`].
+pub(super) fn level_of(mut a: Csr) -> Level {
+    let n = a.n();
+    let mut mid = Vec::with_capacity(n);
+    for i in 0..n {
+        let r = a.row(i);
+        mid.push(lower_first(&mut a.col, &mut a.val, r.start, r.end, i));
+    }
+    floor_inverse_diagonal(&a.diag, &mut a.inv_diag);
+    check_layout(&a, &mid);
+    let mut level = Level::empty();
+    level.a = a;
+    level.mid = mid;
+    for v in [
+        &mut level.x,
+        &mut level.b,
+        &mut level.r,
+        &mut level.saved,
+        &mut level.saved_b,
+    ] {
+        v.resize(n, 0.0);
+    }
+    let rows = Rows::of(&level.a, &level.mid, &level.b);
+    level.halves = Halves::new(&rows, n);
+    level
+}
+
+/// Moves the entries of row `i` (`row_start..row_end`) with columns below
+/// `i` to its front, keeping the order within each part; returns where the
+/// upper ones start.
+#[inline]
+fn lower_first(
+    col: &mut [u32],
+    val: &mut [f64],
+    row_start: usize,
+    row_end: usize,
+    i: usize,
+) -> u32 {
+    let mut lo = row_start;
+    for k in row_start..row_end {
+        if (col[k] as usize) < i {
+            col[lo..=k].rotate_right(1);
+            val[lo..=k].rotate_right(1);
+            lo += 1;
+        }
+    }
+    u32::try_from(lo).expect("entries fit u32")
+}
+
+/// `inv = 1 / max(d, DIAG_FLOOR max d)` per diagonal entry.
+fn floor_inverse_diagonal(diag: &[f64], inv: &mut Vec<f64>) {
+    let floor = DIAG_FLOOR * diag.iter().fold(0.0f64, |m, &d| m.max(d));
+    inv.clear();
+    inv.extend(
+        diag.iter()
+            .map(|&d| 1.0 / d.max(floor).max(f64::MIN_POSITIVE)),
+    );
+}
+
+/// The layout the unchecked sweeps rely on (`Level::rows`).
+fn check_layout(a: &Csr, mid: &[u32]) {
+    a.assert_layout();
+    let n = a.n();
+    assert!(mid.len() == n && (0..n).all(|i| a.ptr[i] <= mid[i] && mid[i] <= a.ptr[i + 1]));
+}
+
+/// The matrix of [`galerkin`] into `out` and `mid` (buffers reused);
+/// `PARTIAL`: some unknowns have no aggregate.
+fn galerkin_into<const PARTIAL: bool>(
+    out: &mut Csr,
+    mid: &mut Vec<u32>,
+    n: usize,
+    diag: &[f64],
+    agg: &[u32],
+    nc: usize,
+    row: impl Fn(usize, &mut dyn FnMut(usize, f64)),
+) {
+    let Csr {
+        ptr,
+        col,
+        val,
+        diag: cdiag,
+        inv_diag,
+    } = out;
     ptr.clear();
     mid.clear();
     col.clear();
     val.clear();
     cdiag.clear();
     cdiag.resize(nc, 0.0);
-    for v in [&mut x, &mut b, &mut r, &mut saved, &mut saved_b] {
-        v.clear();
-        v.resize(nc, 0.0);
-    }
-    // Every unknown has an aggregate.
     assert_eq!(agg.len(), n);
     let (start, members) = aggregate_members(agg, nc);
     ptr.push(0);
@@ -160,7 +216,9 @@ pub(super) fn galerkin(
             cdiag[big] += diag[i];
             row(i, &mut |j, v| {
                 let bj = agg[j] as usize;
-                if bj == big {
+                if PARTIAL && bj == UNSET as usize {
+                    // Left to the smoother (no coarse counterpart).
+                } else if bj == big {
                     cdiag[big] += v;
                 } else if pos[bj] == usize::MAX || pos[bj] < row_start {
                     pos[bj] = col.len();
@@ -173,49 +231,11 @@ pub(super) fn galerkin(
         }
         // Lower entries first (a stable partition keeps the sums' order).
         let row_end = col.len();
-        let mut lo = row_start;
-        for k in row_start..row_end {
-            if (col[k] as usize) < big {
-                col[lo..=k].rotate_right(1);
-                val[lo..=k].rotate_right(1);
-                lo += 1;
-            }
-        }
-        mid.push(u32::try_from(lo).expect("entries fit u32"));
+        mid.push(lower_first(col, val, row_start, row_end, big));
         ptr.push(u32::try_from(row_end).expect("entries fit u32"));
     }
-    let floor = DIAG_FLOOR * cdiag.iter().fold(0.0f64, |m, &d| m.max(d));
-    inv_diag.clear();
-    inv_diag.extend(
-        cdiag
-            .iter()
-            .map(|&d| 1.0 / d.max(floor).max(f64::MIN_POSITIVE)),
-    );
-    let a = Csr {
-        ptr,
-        col,
-        val,
-        diag: cdiag,
-        inv_diag,
-    };
-    // The layout the unchecked sweeps rely on (`Level::rows`).
-    a.assert_layout();
-    assert!((0..nc).all(|i| a.ptr[i] <= mid[i] && mid[i] <= a.ptr[i + 1]));
-    let mut level = Level {
-        a,
-        mid,
-        agg: Vec::new(),
-        x,
-        b,
-        r,
-        saved,
-        saved_b,
-        halves: None,
-        parallel: false,
-    };
-    let rows = Rows::of(&level.a, &level.mid, &level.b);
-    level.halves = Halves::new(&rows, nc);
-    level
+    floor_inverse_diagonal(cdiag, inv_diag);
+    check_layout(out, mid);
 }
 
 /// Levels built from edge lists, for the tests of the coarse levels.
@@ -341,24 +361,77 @@ mod tests {
     }
 
     #[test]
-    fn aggregation_follows_strong_couplings_from_the_roots_side() {
-        // Path 0 = 1 - 2 = 3 = 4: the coupling 1-2 is below STRENGTH times
-        // both ends' largest, so {0, 1} and {2, 3, 4} stay apart.
-        let edges = [(0, 1, 1.0), (1, 2, 0.2), (2, 3, 1.0), (3, 4, 1.0)];
-        let level = laplacian_level(5, &edges, |_| 0.0);
-        let (agg, nc) = aggregate(5, |i, f| level.a.each_in_row(i, f));
-        assert_eq!(nc, 2, "{agg:?}");
-        assert_eq!(agg[0], agg[1]);
-        assert_eq!((agg[2], agg[3]), (agg[3], agg[4]));
-        assert_ne!(agg[1], agg[2]);
-        // Strength is the root's view: on the path 0 = 1 = 2 - 3 (1e-3), 2
-        // cannot root an aggregate (its strong neighbour 1 is taken), but
-        // 3's only coupling is strong relative to 3's largest, so 3 roots
-        // one and takes 2 although 2-3 is weak from 2's side.
-        let edges = [(0, 1, 1.0), (1, 2, 1.0), (2, 3, 1e-3)];
-        let level = laplacian_level(4, &edges, |_| 0.0);
-        let (agg, nc) = aggregate(4, |i, f| level.a.each_in_row(i, f));
-        assert_eq!((agg, nc), (vec![0, 0, 1, 1], 2));
+    fn galerkin_skips_unknowns_left_to_the_smoother() {
+        // As above, with unknowns 4 and 9 in no aggregate (`UNSET`): their
+        // rows and columns drop out of `P' A P`.
+        let n = 12;
+        let mut rand = lcg(8);
+        let mut edges: Vec<(usize, usize, f64)> =
+            (0..n).map(|i| (i, (i + 1) % n, 0.1 + rand())).collect();
+        edges.extend([(0, 6, 0.5), (4, 10, 2.0), (3, 9, 1e-3)]);
+        let fine = laplacian_level(n, &edges, |i| 1e-2 * i as f64);
+        let agg: Vec<u32> = vec![1, 1, 0, 0, UNSET, 2, 2, 1, 0, UNSET, 2, 0];
+        let coarse = galerkin(
+            n,
+            &fine.a.diag,
+            &agg,
+            3,
+            |i, f| fine.a.each_in_row(i, f),
+            None,
+        );
+        let want = dense_galerkin(&fine.a.to_dense(), n, &agg, 3);
+        for (k, (g, w)) in coarse.a.to_dense().iter().zip(&want).enumerate() {
+            assert!(
+                (g - w).abs() <= 1e-14 * w.abs().max(1.0),
+                "entry {k}: {g} vs {w}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_level_of_an_assembled_matrix_is_the_matrix_lower_entries_first() {
+        // Rows from `from_pairs` list their entries in pair order, upper and
+        // lower mixed.
+        let pairs = [(2, 0), (0, 3), (1, 2), (3, 1), (2, 3)];
+        let weights = [1.0, 2.0, 0.5, 3.0, 1e-30];
+        let a = Csr::from_pairs(vec![3.0, 3.5, 1.5, 5.0], &pairs, &weights);
+        let dense = a.to_dense();
+        let level = level_of(a);
+        assert_eq!(level.a.to_dense(), dense);
+        for i in 0..4 {
+            for k in level.a.row(i) {
+                assert_eq!((level.a.col[k] as usize) < i, k < level.mid[i] as usize);
+            }
+        }
+        assert_eq!(level.a.inv_diag, vec![1.0 / 3.0, 1.0 / 3.5, 1.0 / 1.5, 0.2]);
+        assert!(level.halves.is_none() && level.b.len() == 4);
+    }
+
+    #[test]
+    fn pairwise_and_strong_hierarchies_shrink_and_drop_loose_unknowns() {
+        // A grid with every fifth unknown cut loose (no couplings): neither
+        // cc rule gives those a coarse counterpart, and both shrink each
+        // level by more than the stall ratio.
+        let (w, h) = (60, 50);
+        let mut rand = lcg(6);
+        let loose = |i: usize| i % 5 == 2;
+        let edges: Vec<_> = grid_edges(w, h, || 0.5 + rand())
+            .into_iter()
+            .filter(|&(i, j, _)| !loose(i) && !loose(j))
+            .collect();
+        for aggregation in [Aggregation::Pairwise, Aggregation::Strong { theta: 0.05 }] {
+            let first = laplacian_level(w * h, &edges, |_| 1e-6);
+            let mut sizes = Vec::new();
+            let (levels, _) = coarse_levels(first, false, aggregation, &mut Vec::new(), &mut sizes);
+            assert!(sizes.windows(2).all(|s| s[1] * 10 <= s[0] * 9), "{sizes:?}");
+            assert!(
+                *sizes.last().unwrap() <= COARSEST_MAX,
+                "{aggregation:?}: {sizes:?}"
+            );
+            let fine = &levels[0];
+            assert!(fine.partial);
+            assert!((0..w * h).all(|i| loose(i) == (fine.agg[i] == UNSET)));
+        }
     }
 
     #[test]
@@ -368,7 +441,13 @@ mod tests {
         let edges = grid_edges(w, h, || 0.5 + rand());
         let first = laplacian_level(w * h, &edges, |_| 1e-6);
         let mut sizes = Vec::new();
-        let (levels, _dense) = coarse_levels(first, false, &mut Vec::new(), &mut sizes);
+        let (levels, _dense) = coarse_levels(
+            first,
+            false,
+            Aggregation::Strength,
+            &mut Vec::new(),
+            &mut sizes,
+        );
         assert_eq!(sizes.len(), levels.len());
         assert_eq!(sizes[0], w * h);
         assert!(sizes.windows(2).all(|s| s[1] * 10 <= s[0] * 8), "{sizes:?}");

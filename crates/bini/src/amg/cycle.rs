@@ -3,6 +3,7 @@
 
 use super::dense::DenseSemidefinite;
 use super::level::Level;
+use super::UNSET;
 
 /// Coarse levels (from the first) that get two cycles (a W-cycle); deeper
 /// ones get one. Every level, i.e. a full W-cycle, measured best on
@@ -35,10 +36,11 @@ pub(super) fn solve_coarse(
     }
 }
 
-/// One cycle on coarse levels `levels[0..]` (coarser ones through `solve_coarse`),
-/// from zero, right-hand side in `levels[0].b`; with `residual`, also leaves
-/// `b - A x` in `levels[0].r`.
-fn cycle(
+/// One cycle on `levels[0..]` (coarser ones through `solve_coarse`), from
+/// zero, right-hand side in `levels[0].b`; with `residual`, also leaves
+/// `b - A x` in `levels[0].r`. Unknowns of a partial level without an
+/// aggregate get no coarse correction.
+pub(super) fn cycle(
     levels: &mut [Level],
     dense: &DenseSemidefinite,
     depth: usize,
@@ -53,19 +55,36 @@ fn cycle(
     head.forward();
     let next = &mut tail[0];
     next.b.fill(0.0);
-    for i in 0..head.n() {
-        next.b[head.agg[i] as usize] += head.r[i];
+    if head.partial {
+        for (&c, &r) in head.agg.iter().zip(&head.r) {
+            if c != UNSET {
+                next.b[c as usize] += r;
+            }
+        }
+    } else {
+        for i in 0..head.n() {
+            next.b[head.agg[i] as usize] += head.r[i];
+        }
     }
     solve_coarse(tail, dense, depth + 1, scale);
     let next = &tail[0];
-    for i in 0..head.n() {
-        head.x[i] += scale * next.x[head.agg[i] as usize];
+    if head.partial {
+        for (x, &c) in head.x.iter_mut().zip(&head.agg) {
+            if c != UNSET {
+                *x += scale * next.x[c as usize];
+            }
+        }
+    } else {
+        for i in 0..head.n() {
+            head.x[i] += scale * next.x[head.agg[i] as usize];
+        }
     }
     head.backward(residual);
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::aggregation::Aggregation;
     use super::super::coarsen::coarse_levels;
     use super::super::coarsen::test_support::*;
     use super::super::COARSE_SCALE;
@@ -80,7 +99,13 @@ mod tests {
     fn poisson() -> (Vec<Level>, DenseSemidefinite, Vec<f64>) {
         let (w, h) = (64, 64);
         let first = laplacian_level(w * h, &grid_edges(w, h, || 1.0), |_| 1e-4);
-        let (levels, dense) = coarse_levels(first, false, &mut Vec::new(), &mut Vec::new());
+        let (levels, dense) = coarse_levels(
+            first,
+            false,
+            Aggregation::Strength,
+            &mut Vec::new(),
+            &mut Vec::new(),
+        );
         assert!(levels.len() >= 3, "{} levels", levels.len());
         let mut rand = lcg(9);
         let b = (0..w * h).map(|_| rand() - 0.5).collect();

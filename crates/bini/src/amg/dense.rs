@@ -21,11 +21,16 @@ impl DenseSemidefinite {
         }
     }
 
+    /// Factors the matrix of diagonal `diag` and off-diagonal rows `row`. A
+    /// pivot at most [`DIAG_FLOOR`] times the largest diagonal entry, or at
+    /// most `pin` times its own row's, pins its unknown (`pin = 0`: the first
+    /// rule alone).
     pub(super) fn factor_from(
         &mut self,
         n: usize,
         diag: &[f64],
         row: impl Fn(usize, &mut dyn FnMut(usize, f64)),
+        pin: f64,
     ) {
         debug_assert_eq!(n, self.n);
         let m = &mut self.l;
@@ -42,7 +47,7 @@ impl DenseSemidefinite {
             for k in 0..j {
                 d -= m[j * n + k] * m[j * n + k];
             }
-            if d <= eps {
+            if d <= eps || d <= pin * diag[j] {
                 self.pinned[j] = true;
                 for i in j..n {
                     m[i * n + j] = 0.0;
@@ -98,11 +103,16 @@ mod tests {
     fn factor(m: &[f64], n: usize) -> DenseSemidefinite {
         let diag: Vec<f64> = (0..n).map(|i| m[i * n + i]).collect();
         let mut d = DenseSemidefinite::new(n);
-        d.factor_from(n, &diag, |i, f| {
-            for j in (0..n).filter(|&j| j != i) {
-                f(j, m[i * n + j]);
-            }
-        });
+        d.factor_from(
+            n,
+            &diag,
+            |i, f| {
+                for j in (0..n).filter(|&j| j != i) {
+                    f(j, m[i * n + j]);
+                }
+            },
+            0.0,
+        );
         d
     }
 

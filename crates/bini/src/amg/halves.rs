@@ -8,10 +8,9 @@
 //! level's matrix is a weighted Laplacian (`A = D - W`, `W >= 0`),
 //! `M + M' - A = D + W_between` stays positive semi-definite, so the smoother
 //! does not diverge. The halves are fixed by the matrix, not the thread count: one
-//! thread gives the same bits as two. The same scheme as the continuous-
-//! components multigrid (`cc/multigrid.rs`), here with the fused residuals of
-//! the sequential sweeps: contributions across the split are added after
-//! both halves have run, from the few rows that have any.
+//! thread gives the same bits as two. The sweeps fuse the residual as the
+//! sequential ones do: contributions across the split are added after both
+//! halves have run, from the few rows that have any.
 
 use std::ops::Range;
 
@@ -71,6 +70,12 @@ impl Halves {
             halo,
             old,
         })
+    }
+
+    /// The number of rows that read across the split.
+    #[cfg(test)]
+    pub fn boundary_rows(&self) -> usize {
+        self.boundary.len()
     }
 
     /// The sweeps' matrix is the one these halves describe (same size and
@@ -396,6 +401,45 @@ mod tests {
         assert_eq!(bits(&one.0 .1), bits(&two.0 .1));
         assert_eq!(bits(&one.1), bits(&two.1));
         assert_eq!(bits(&one.2), bits(&two.2));
+    }
+
+    /// Two identical, unconnected 100 x 50 grids: the split falls between
+    /// them, no row reads across it, and the two-half sweeps are the
+    /// sequential ones, bit for bit, on one thread and on two.
+    #[test]
+    fn two_half_sweeps_are_gauss_seidel_when_no_row_crosses_the_split() {
+        use super::super::coarsen::test_support::{grid_edges, laplacian_level, lcg};
+        let (w, h) = (100, 50);
+        let mut rand = lcg(3);
+        let one = grid_edges(w, h, || 0.1 + rand());
+        let n0 = w * h;
+        let mut edges = one.clone();
+        edges.extend(one.iter().map(|&(i, j, c)| (i + n0, j + n0, c)));
+        let extra = |i: usize| 1e-3 * (1 + i % n0) as f64;
+        let mut split = laplacian_level(2 * n0, &edges, extra);
+        let mut seq = laplacian_level(2 * n0, &edges, extra);
+        let halves = split.halves.as_ref().expect("large enough for two halves");
+        assert_eq!((halves.split, halves.boundary.len()), (n0, 0));
+        seq.halves = None;
+        let mut rand = lcg(5);
+        let b: Vec<f64> = (0..2 * n0).map(|_| rand() - 0.5).collect();
+        let x0: Vec<f64> = (0..2 * n0).map(|_| rand() - 0.5).collect();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let run = |level: &mut Level| {
+            level.b.copy_from_slice(&b);
+            level.forward();
+            let after_forward = (bits(&level.x), bits(&level.r));
+            level.x.copy_from_slice(&x0);
+            level.backward(true);
+            (after_forward, bits(&level.x), bits(&level.r))
+        };
+        let want = run(&mut seq);
+        split.parallel = true;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        assert!(pool.install(|| run(&mut split)) == want);
     }
 
     /// `|v'F u - u'B v|` relative, for the forward (F) and backward (B)

@@ -13,6 +13,9 @@ pub(super) struct Level {
     pub(super) mid: Vec<u32>,
     /// Aggregate (on the next level) of each unknown; empty on the coarsest.
     pub(super) agg: Vec<u32>,
+    /// Some unknowns have no aggregate (`agg[i] == UNSET`: left to the
+    /// smoother).
+    pub(super) partial: bool,
     pub(super) x: Vec<f64>,
     pub(super) b: Vec<f64>,
     pub(super) r: Vec<f64>,
@@ -116,6 +119,7 @@ impl Level {
             a: Csr::default(),
             mid: Vec::new(),
             agg: Vec::new(),
+            partial: false,
             x: Vec::new(),
             b: Vec::new(),
             r: Vec::new(),

@@ -1,14 +1,20 @@
-//! An algebraic multigrid preconditioner for the BiNI normal equations.
+//! The crate's one algebraic multigrid: [`Amg`] for the BiNI normal
+//! equations (matrix-free fine level on the pixel stencil) and
+//! [`AssembledAmg`] for the continuous-components graph systems (every level
+//! in compressed rows), over the same coarse [`level::Level`]s, two-half
+//! sweeps, Galerkin product, W-cycle and dense coarsest solve; they differ in
+//! the fine level and the [`Aggregation`] rule.
 //!
 //! The system matrix `A'WA` is a weighted graph Laplacian on the 4-neighbour
 //! pixel graph (plus a diagonal from a depth prior). Across a detected depth
 //! discontinuity the bilateral weights make the couplings nearly vanish, so
 //! fixed geometric 2 x 2 blocks would glue the two sides together on coarse
 //! levels and ruin convergence. Instead each level aggregates unknowns along
-//! *strong* couplings only (a coupling is strong when it is at least
-//! [`STRENGTH`] times the node's largest one), greedily, as in smoothed
-//! aggregation AMG; the Galerkin operator `P' A P` of the piecewise-constant
-//! prolongation is formed per IRLS step (aggregates follow the weights).
+//! *strong* couplings only (a coupling is strong when it is at least 0.25
+//! times the node's largest one, [`Aggregation::Strength`]), greedily, as in
+//! smoothed aggregation AMG; the Galerkin operator `P' A P` of the
+//! piecewise-constant prolongation is formed per IRLS step (aggregates follow
+//! the weights).
 //!
 //! The fine level keeps the matrix-free stencil and is smoothed by red-black
 //! Gauss-Seidel (red then black before the coarse correction, black then red
@@ -16,6 +22,8 @@
 //! Gauss-Seidel; the coarsest is solved by a dense semi-definite Cholesky. The
 //! W-cycle is therefore symmetric and serves as a CG preconditioner.
 
+mod aggregation;
+mod assembled;
 mod coarsen;
 mod cycle;
 mod dense;
@@ -23,7 +31,10 @@ mod fine;
 mod halves;
 mod level;
 
-use coarsen::{aggregate, coarse_levels, galerkin};
+use aggregation::aggregate_strength;
+pub(crate) use aggregation::Aggregation;
+pub(crate) use assembled::AssembledAmg;
+use coarsen::{coarse_levels, galerkin};
 use cycle::solve_coarse;
 use dense::DenseSemidefinite;
 use fine::{each_red, half_sweep, red_residual};
@@ -128,11 +139,11 @@ impl Amg {
             self.dense = DenseSemidefinite::new(n);
             let diag: Vec<f64> = a.diag[1..=n].to_vec();
             self.dense
-                .factor_from(n, &diag, |i, f| neighbours(i + 1, f));
+                .factor_from(n, &diag, |i, f| neighbours(i + 1, f), 0.0);
             return;
         }
         let diag0: Vec<f64> = a.diag[1..=n].to_vec();
-        let (agg, nc) = aggregate(n, |i, f| neighbours(i + 1, f));
+        let (agg, nc) = aggregate_strength(n, |i, f| neighbours(i + 1, f));
         self.fine_agg[1..=n].copy_from_slice(&agg);
         let first = galerkin(
             n,
@@ -142,8 +153,13 @@ impl Amg {
             |i, f| neighbours(i + 1, f),
             spare.pop(),
         );
-        (self.coarse, self.dense) =
-            coarse_levels(first, self.parallel, &mut spare, &mut self.sizes);
+        (self.coarse, self.dense) = coarse_levels(
+            first,
+            self.parallel,
+            Aggregation::Strength,
+            &mut spare,
+            &mut self.sizes,
+        );
     }
 
     /// `z = M^-1 r`: one cycle from zero, one red-black sweep before and after

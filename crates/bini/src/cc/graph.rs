@@ -1,6 +1,6 @@
 //! Graph helpers for continuous-components integration: the weighted graph
-//! Laplacian in compressed rows, and Jacobi CG on it (the
-//! multigrid preconditioner is in [`super::multigrid`]).
+//! Laplacian in compressed rows, and Jacobi CG on it (the multigrid CG is
+//! in [`super::multigrid`]).
 
 use rayon::prelude::*;
 
@@ -142,36 +142,10 @@ impl Operator for CsrOp {
     }
 }
 
-/// The continuous-components kernels on the shared matrix type: Gauss-Seidel,
-/// products and residuals over the four-accumulator [`row_dot`] (`val`
+/// The continuous-components kernels on the shared matrix type: the
+/// products of its CGs over the four-accumulator [`row_dot`] (`val`
 /// holds `A`'s entries, `-w` per pair).
 impl Csr {
-    /// One Gauss-Seidel sweep, forward or backward.
-    pub(super) fn gauss_seidel(&self, b: &[f64], x: &mut [f64], forward: bool) {
-        let n = self.n();
-        assert_eq!(x.len(), n);
-        for t in 0..n {
-            let i = if forward { t } else { n - 1 - t };
-            let m = self.inv_diag[i];
-            if m == 0.0 {
-                continue;
-            }
-            x[i] = (b[i] - self.row_dot(i, x)) * m;
-        }
-    }
-
-    /// `bc = P' (b - A x)` for the aggregates `agg`, without storing the
-    /// fine residual.
-    pub(super) fn restrict_residual(&self, b: &[f64], x: &[f64], agg: &[u32], bc: &mut [f64]) {
-        assert_eq!(x.len(), self.n());
-        bc.iter_mut().for_each(|v| *v = 0.0);
-        for (i, &c) in agg.iter().enumerate() {
-            if c != u32::MAX {
-                bc[c as usize] += b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
-            }
-        }
-    }
-
     /// `sum_k val_k x[col_k]` over row `i`; `x` must have at least `n`
     /// entries (every caller asserts it).
     #[inline(always)]
@@ -186,26 +160,6 @@ impl Csr {
         for (i, yi) in y.iter_mut().enumerate() {
             *yi = self.diag[i] * x[i] + self.row_dot(i, x);
         }
-    }
-
-    pub(super) fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
-        assert_eq!(x.len(), self.n());
-        for i in 0..self.n() {
-            r[i] = b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
-        }
-    }
-
-    /// [`Csr::residual`] in chunks of rows on the thread pool (the same
-    /// values).
-    pub(super) fn residual_parallel(&self, b: &[f64], x: &[f64], r: &mut [f64]) {
-        assert_eq!(x.len(), self.n());
-        r.par_chunks_mut(VEC_CHUNK).enumerate().for_each(|(c, rc)| {
-            let start = c * VEC_CHUNK;
-            for (k, ri) in rc.iter_mut().enumerate() {
-                let i = start + k;
-                *ri = b[i] - self.diag[i] * x[i] - self.row_dot(i, x);
-            }
-        });
     }
 
     /// [`Csr::apply`] in chunks of rows on the thread pool (the same values).
@@ -251,16 +205,10 @@ fn row_dot<C: ColumnIndex>(cols: &[C], vals: &[f64], x: &[f64]) -> f64 {
 /// [`row_dot`] over a slice `x` that starts at unknown `offset`: every column
 /// index `j` must satisfy `offset <= j < offset + x.len()`.
 #[inline(always)]
-pub(super) fn row_dot_from<C: ColumnIndex>(
-    cols: &[C],
-    vals: &[f64],
-    x: &[f64],
-    offset: usize,
-) -> f64 {
+fn row_dot_from<C: ColumnIndex>(cols: &[C], vals: &[f64], x: &[f64], offset: usize) -> f64 {
     // SAFETY (all gathers below): column indices are in
     // `offset..offset + x.len()` by construction (the callers assert
-    // x.len() >= n for offset 0; the two-half smoother passes only rows whose
-    // columns all lie in its half).
+    // x.len() >= n for offset 0).
     let g = |j: C| unsafe { *x.get_unchecked(j.index() - offset) };
     let mut acc = [0.0f64; 4];
     let mut cc = cols.chunks_exact(4);
