@@ -1,13 +1,9 @@
-//! Symmetric sparse matrices in compressed rows, shared by the two multigrid
-//! stacks: the coarse levels of [`crate::amg`] (on the BiNI stencil) and
-//! every level of the continuous-components multigrid (`cc/multigrid.rs`),
-//! with the layout helpers both use.
-//!
-//! The storage is one type; the sweeps and Galerkin products stay with
-//! their stacks, because they differ in summation order (sequential sums
-//! over lower-then-upper rows in `amg`, four-accumulator sums over
-//! ascending columns in `cc`), and the results of both are fixed bit for bit
-//! by their tests.
+//! Symmetric sparse matrices in compressed rows: every assembled level of
+//! the crate's one multigrid ([`crate::amg`]: the coarse levels of the exact
+//! mode, every level of the continuous-components systems) and cc's Jacobi
+//! CG systems, with the layout helpers they use. The sweeps and the Galerkin
+//! product are in `amg`; cc's CG products (four-accumulator sums) in
+//! `cc/graph.rs`.
 
 use std::ops::Range;
 
@@ -148,7 +144,7 @@ pub(crate) fn aggregate_members(agg: &[u32], nc: usize) -> (Vec<u32>, Vec<u32>) 
 
 /// `P' A P` computed densely, `P` the piecewise-constant prolongation of
 /// `agg` (unknowns with `u32::MAX` have no coarse counterpart): the tests'
-/// independent check of both stacks' Galerkin products.
+/// independent check of the Galerkin product.
 #[cfg(test)]
 pub(crate) fn dense_galerkin(a: &[f64], n: usize, agg: &[u32], nc: usize) -> Vec<f64> {
     let mut c = vec![0.0; nc * nc];
