@@ -9,7 +9,8 @@ use rayon::prelude::*;
 use super::graph::{Csr, GraphSystem, VEC_CHUNK};
 use crate::amg::{Aggregation, AssembledAmg};
 
-/// CG preconditioned by [`AssembledAmg`] (pairwise aggregation), as [`super::graph::cg`] otherwise.
+/// CG preconditioned by [`AssembledAmg`] (pairwise aggregation), as
+/// [`super::graph::cg`] otherwise.
 pub(crate) fn mg_cg(
     a: &GraphSystem<'_>,
     b: &[f64],
