@@ -3,13 +3,19 @@
 //! recorded in `shared/reference/continuous-components.md` (MADE in mm,
 //! the authors' code could not run), and goblet with a sparse depth prior.
 //!
-//! With the pair consensus of issue 18 (`CcParams::consensus_width`, on by
-//! default): bear 0.0184 (0.017), buddha 0.2365 (0.119), cat 0.0409
-//! (0.041), cow 0.0786 (0.091), goblet 9.392 (9.501), pot1 0.4271 (0.392),
-//! pot2 0.1260 (0.134), reading 0.0928 (0.105): seven within 10 % (all but
-//! buddha), mean without goblet 0.146. Goblet's inner and outer surfaces
-//! meet at a jump only; the consensus takes the port's guess there (9.39)
-//! where the build before it had 2.22 by chance of the merge path.
+//! With the one multigrid stack (issue 19; amg's levels, sweeps and coarsest
+//! solve for cc's systems): bear 0.0166 (port 0.017), buddha 0.2383
+//! (0.119), cat 0.0371 (0.041), cow 0.0752 (0.091), goblet 9.398 (9.501),
+//! pot1 0.4392 (0.392), pot2 0.1227 (0.134), reading 0.0977 (0.105): six
+//! within 10 % (not buddha, not pot1 at 1.12x), mean without goblet 0.147.
+//!
+//! With the two stacks before it and the pair consensus of issue 18
+//! (`CcParams::consensus_width`, on by default): bear 0.0184, buddha
+//! 0.2365, cat 0.0409, cow 0.0786, goblet 9.392, pot1 0.4271, pot2 0.1260,
+//! reading 0.0928: seven within 10 % (all but buddha), mean without goblet
+//! 0.146. Goblet's inner and outer surfaces meet at a jump only; the
+//! consensus takes the port's guess there (9.39) where the build before it
+//! had 2.22 by chance of the merge path.
 //!
 //! Before it (MADE mm, port in brackets): bear 0.018 (0.017),
 //! buddha 0.163 (0.119), cat 0.042 (0.041), cow 0.080 (0.091), goblet 2.22
@@ -47,14 +53,14 @@ const PORT_MADE: [(&str, f64); 8] = [
 /// the IRLS path (the merge decisions are discrete): each object at most
 /// this many times its measured MADE.
 const MEASURED_MADE: [(&str, f64); 8] = [
-    ("bear", 0.0184),
-    ("buddha", 0.2365),
-    ("cat", 0.0409),
-    ("cow", 0.0786),
-    ("goblet", 9.392),
-    ("pot1", 0.4271),
-    ("pot2", 0.1260),
-    ("reading", 0.0928),
+    ("bear", 0.0166),
+    ("buddha", 0.2383),
+    ("cat", 0.0371),
+    ("cow", 0.0752),
+    ("goblet", 9.398),
+    ("pot1", 0.4392),
+    ("pot2", 0.1227),
+    ("reading", 0.0977),
 ];
 const HEADROOM: f64 = 1.15;
 
@@ -100,7 +106,7 @@ fn diligent_made_against_the_port() {
     let mean = sum_without_goblet / 7.0;
     println!("{within} of 8 within 10 % of the port; mean without goblet {mean:.4} mm");
     assert!(mean < 0.15, "mean MADE without goblet {mean:.4} mm");
-    // The issue asks for six; this build reaches seven (all but buddha).
+    // The issue asks for six; this build reaches six (all but buddha and pot1).
     assert!(within >= 6, "only {within} objects within 10 % of the port");
 }
 
