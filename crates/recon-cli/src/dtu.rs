@@ -33,7 +33,7 @@ pub const PRESET_ITERATIONS: usize = 7000;
 /// The preset on a scan without masks: every pixel, background included,
 /// trains and densifies, so the surfel count and the time per iteration keep
 /// rising (scan 24 at 384 x 384: iteration 2000 of 7000 after 12.8 min, at
-/// 0.57 s/it); 3000 iterations take about 12 min there (0.235 s/it).
+/// 0.57 s/it); 3000 iterations took 10.5 min there (0.206 s/it, 40.5 k surfels).
 pub const PRESET_ITERATIONS_UNMASKED: usize = 3000;
 
 /// Options of `recon dtu`.
@@ -51,7 +51,7 @@ pub struct DtuArgs {
     /// Frame of the maps in a --normals folder.
     #[arg(long, value_enum, default_value_t = PriorFrame::Opengl)]
     pub normal_frame: PriorFrame,
-    /// Training iterations [default: the small preset, 7000 on a scan with masks, 3000 without (every pixel trains then; about 12 min on DTU scan 24 at 384 x 384); 2DGS: 30000 at --resolution 2]. Every milestone of 2DGS's schedule scales with it.
+    /// Training iterations [default: the small preset, 7000 on a scan with masks, 3000 without (every pixel trains then; 10.5 min on DTU scan 24 at 384 x 384); 2DGS: 30000 at --resolution 2]. Every milestone of 2DGS's schedule scales with it.
     #[arg(long)]
     pub iterations: Option<usize>,
     /// Divide the image size by R (2DGS's -r); default: the factor that brings the width to about 400 px.
