@@ -95,6 +95,17 @@ pub(super) fn galerkin(
     } else {
         galerkin_into::<false>(a, mid, n, diag, agg, nc, row);
     }
+    zeroed_vectors(&mut level, nc);
+    level.agg.clear();
+    level.partial = false;
+    level.parallel = false;
+    let rows = Rows::of(&level.a, &level.mid, &level.b);
+    level.halves = Halves::new(&rows, nc);
+    level
+}
+
+/// Sets the level's work vectors to `n` zeros.
+fn zeroed_vectors(level: &mut Level, n: usize) {
     for v in [
         &mut level.x,
         &mut level.b,
@@ -103,14 +114,8 @@ pub(super) fn galerkin(
         &mut level.saved_b,
     ] {
         v.clear();
-        v.resize(nc, 0.0);
+        v.resize(n, 0.0);
     }
-    level.agg.clear();
-    level.partial = false;
-    level.parallel = false;
-    let rows = Rows::of(&level.a, &level.mid, &level.b);
-    level.halves = Halves::new(&rows, nc);
-    level
 }
 
 /// The level of an assembled matrix: each row's entries reordered lower
@@ -128,15 +133,7 @@ pub(super) fn level_of(mut a: Csr) -> Level {
     let mut level = Level::empty();
     level.a = a;
     level.mid = mid;
-    for v in [
-        &mut level.x,
-        &mut level.b,
-        &mut level.r,
-        &mut level.saved,
-        &mut level.saved_b,
-    ] {
-        v.resize(n, 0.0);
-    }
+    zeroed_vectors(&mut level, n);
     let rows = Rows::of(&level.a, &level.mid, &level.b);
     level.halves = Halves::new(&rows, n);
     level
