@@ -67,6 +67,7 @@ pub fn build(
             "merges": info.merges,
             "suspect_edges": info.suspect_edges,
             "refine_cg_iterations": info.refine_cg_iterations,
+            "piece_moves": info.piece_moves,
         });
     }
     report

@@ -124,6 +124,9 @@ pub struct BiniInfo {
     /// Continuous-components integration: CG steps of the final pixel-level
     /// refinement (0 when it is off).
     pub refine_cg_iterations: usize,
+    /// Continuous-components integration: piece pairs whose relative offset
+    /// the piece consensus moved.
+    pub piece_moves: usize,
 }
 
 impl BiniInfo {

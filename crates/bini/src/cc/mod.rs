@@ -40,6 +40,7 @@ mod crossing;
 pub(crate) mod edges;
 mod graph;
 mod multigrid;
+mod pieces;
 mod refine;
 mod scales;
 
@@ -103,6 +104,13 @@ pub struct CcParams {
     /// Only pairs with at least this fraction of their edges more than
     /// `3 consensus_width` from the consensus are reweighted (0.2).
     pub consensus_contested: f64,
+    /// Fit tolerance (log depth) of the piece consensus (relief's addition,
+    /// issue 18; 0: off; 1e-4), once the scale IRLS is done and without a
+    /// depth prior: the log depth splits into pieces whose inside edges fit
+    /// within it, and where two big pieces' edges agree on another offset
+    /// far more than on the current one, the pieces move to it
+    /// (`pieces::piece_consensus`).
+    pub piece_fit: f64,
 }
 
 /// One scale-IRLS iteration as [`integrate_cc_traced`] reports it (for
@@ -179,6 +187,7 @@ impl Default for CcParams {
             consensus_width: 1e-3,
             consensus_min_edges: 32,
             consensus_contested: 0.2,
+            piece_fit: 1e-4,
         }
     }
 }
@@ -294,6 +303,11 @@ fn integrate_on_pool(
     };
     info.cg_iterations.push(fill_iters);
 
+    let comp0 = if params.piece_fit > 0.0 {
+        comp.clone()
+    } else {
+        Vec::new()
+    };
     let mut irls = ScaleIrls::new(&px, f, comp, n_comp, params);
     while !irls.cross.is_empty() && irls.iteration < params.max_iter {
         irls.step(&px, params, &mut info, &mut timings, progress, &mut trace);
@@ -301,6 +315,10 @@ fn integrate_on_pool(
     // Converged: every component merged into one per connected part.
     info.converged = irls.cross.is_empty() && info.cg_capped == 0;
     let mut u = irls.log_depth();
+    if params.piece_fit > 0.0 && px.prior.is_none() {
+        info.piece_moves =
+            pieces::piece_consensus(&px.edges, &comp0, n_comp, &mut u, params.piece_fit);
+    }
     let t_refine = Instant::now();
     info.refine_cg_iterations = refine::refine(
         &px.edges,
@@ -448,7 +466,7 @@ impl Pixels {
 
 /// The components of the surely continuous edges: (label per unknown,
 /// count).
-fn initial_components(edges: &Edges, n: usize) -> (Vec<u32>, usize) {
+pub(super) fn initial_components(edges: &Edges, n: usize) -> (Vec<u32>, usize) {
     let mut uf = UnionFind::new(n);
     for e in 0..edges.len() {
         if edges.continuous[e] {
@@ -508,6 +526,12 @@ fn check(p: &CcParams) -> Result<(), BiniError> {
         return bad(format!(
             "consensus_width must be finite and >= 0, got {}",
             p.consensus_width
+        ));
+    }
+    if !(p.piece_fit.is_finite() && p.piece_fit >= 0.0) {
+        return bad(format!(
+            "piece_fit must be finite and >= 0, got {}",
+            p.piece_fit
         ));
     }
     if !(0.0..=1.0).contains(&p.consensus_contested) {

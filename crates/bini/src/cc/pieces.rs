@@ -1,0 +1,286 @@
+//! Issue 18: the piece consensus, after the scale IRLS.
+//!
+//! The Boruvka merges freeze the relative offsets of parts that meet at
+//! occlusion jumps as well as at a few visible contacts, and which offset
+//! they freeze can hang on rounding (the suite's bunny on a box: 0.2 or 3.4
+//! mm). Once the IRLS is done, the log depth splits into *pieces* whose
+//! inside edges fit: regions grow from the initial continuous components
+//! across pairs where at least half the crossing edges fit within
+//! `fit`, strongest pairs first. Between two big pieces the edges that
+//! really join them (contacts, creases) agree on one offset and the jump
+//! edges scatter with the jump height. So each big pair's densest
+//! [`WINDOW`] of residuals is a guess of its offset error; where that window
+//! holds [`DOMINANCE`] times the edges that fit now, the pair moves by it,
+//! along a maximum spanning forest of the pairs (strongest first), each tree
+//! rooted at its largest piece.
+//!
+//! On real DiLiGenT normals the step moves one object (pot1: 0.439 -> 0.395
+//! mm MADE) and leaves seven bit for bit; on the occlusion suite it takes the
+//! bunny on a box from 3.43 to 0.23 mm (see docs/validation.md).
+
+use rayon::prelude::*;
+use relief_geom::UnionFind;
+
+use super::edges::Edges;
+
+/// Width (log depth) of the window of a pair's residuals.
+pub(super) const WINDOW: f64 = 3e-4;
+/// Pairs with fewer crossing edges are left as they are.
+pub(super) const MIN_EDGES: usize = 32;
+/// Pieces with fewer pixels are left as they are.
+pub(super) const MIN_PIXELS: usize = 256;
+/// The densest window must hold this many times the edges that fit now.
+pub(super) const DOMINANCE: f64 = 2.0;
+
+/// The crossing edges of `edges` between different `label[comp0[pixel]]`,
+/// grouped by (lower, higher) label: (key, edge) sorted by key then edge.
+fn group(
+    edges: &Edges,
+    comp0: &[u32],
+    label: &mut impl FnMut(u32) -> u32,
+    ids: &[u32],
+) -> Vec<(u64, u32)> {
+    let mut keyed: Vec<(u64, u32)> = ids
+        .iter()
+        .filter_map(|&e| {
+            let ra = label(comp0[edges.a[e as usize] as usize]);
+            let rb = label(comp0[edges.b[e as usize] as usize]);
+            (ra != rb).then(|| ((u64::from(ra.min(rb)) << 32) | u64::from(ra.max(rb)), e))
+        })
+        .collect();
+    keyed.par_sort_unstable();
+    keyed
+}
+
+/// Moves `u` (log depth per unknown) by one offset per piece; `comp0` are
+/// the `n0` initial continuous components. Returns the piece pairs moved.
+pub(super) fn piece_consensus(
+    edges: &Edges,
+    comp0: &[u32],
+    n0: usize,
+    u: &mut [f64],
+    fit: f64,
+) -> usize {
+    let resid: Vec<f64> = (0..edges.len())
+        .into_par_iter()
+        .with_min_len(super::PAR_MIN)
+        .map(|e| {
+            if edges.suspect[e] {
+                f64::NAN
+            } else {
+                u[edges.a[e] as usize] - u[edges.b[e] as usize] - edges.log_ratio[e]
+            }
+        })
+        .collect();
+    // Regions: rounds of decreasing fitting counts, so that a small
+    // component at a silhouette joins its own surface before a chance fit
+    // glues it to the surface behind.
+    let mut uf = UnionFind::new(n0);
+    let mut crossing: Vec<u32> = (0..edges.len() as u32)
+        .filter(|&e| comp0[edges.a[e as usize] as usize] != comp0[edges.b[e as usize] as usize])
+        .collect();
+    for min_fit in [64usize, 32, 16, 8, 4, 2, 1] {
+        let keyed = group(edges, comp0, &mut |c| uf.find(c), &crossing);
+        crossing = keyed.iter().map(|&(_, e)| e).collect();
+        let mut joins = Vec::new();
+        for run in keyed.chunk_by(|x, y| x.0 == y.0) {
+            let fits = run
+                .iter()
+                .filter(|&&(_, e)| resid[e as usize].abs() < fit)
+                .count();
+            if fits >= min_fit && 2 * fits >= run.len() {
+                joins.push(run[0].0);
+            }
+        }
+        for key in joins {
+            uf.union((key >> 32) as u32, key as u32);
+        }
+    }
+    let (region, n_region) = uf.labels();
+    let mut size = vec![0usize; n_region];
+    for &c in comp0 {
+        size[region[c as usize] as usize] += 1;
+    }
+    // Big pairs: (target for s_lo - s_hi, weight, lo, hi).
+    let keyed = group(edges, comp0, &mut |c| region[c as usize], &crossing);
+    let mut pairs: Vec<(f64, f64, u32, u32)> = Vec::new();
+    let mut moved = 0;
+    let mut v = Vec::new();
+    for run in keyed.chunk_by(|x, y| x.0 == y.0) {
+        let (lo, hi) = ((run[0].0 >> 32) as u32, run[0].0 as u32);
+        if run.len() < MIN_EDGES || size[lo as usize] < MIN_PIXELS || size[hi as usize] < MIN_PIXELS
+        {
+            continue;
+        }
+        // Residuals oriented lo -> hi, suspect edges left out.
+        v.clear();
+        v.extend(run.iter().filter_map(|&(_, e)| {
+            let e = e as usize;
+            let r = resid[e];
+            let lo_first = region[comp0[edges.a[e] as usize] as usize] == lo;
+            r.is_finite().then_some(if lo_first { r } else { -r })
+        }));
+        if v.is_empty() {
+            continue;
+        }
+        v.sort_unstable_by(f64::total_cmp);
+        let (mut best, mut first, mut start) = (0usize, 0usize, 0usize);
+        for end in 0..v.len() {
+            while v[end] - v[start] > WINDOW {
+                start += 1;
+            }
+            if end + 1 - start > best {
+                best = end + 1 - start;
+                first = start;
+            }
+        }
+        let mode = 0.5 * (v[first + (best - 1) / 2] + v[first + best / 2]);
+        let now = v.iter().filter(|r| r.abs() < 0.5 * WINDOW).count();
+        if (best as f64) < DOMINANCE * now.max(1) as f64 {
+            // The current offset holds about as many: it stays.
+            pairs.push((0.0, now as f64, lo, hi));
+        } else {
+            moved += 1;
+            // Residuals become r + s_lo - s_hi: the mode goes to 0.
+            pairs.push((-mode, best as f64, lo, hi));
+        }
+    }
+    if moved == 0 {
+        return 0;
+    }
+    // A maximum spanning forest: each piece takes its offset from its
+    // strongest link, and a loop of weak links cannot pull apart two big
+    // pieces that a strong pair holds.
+    pairs.sort_by(|x, y| y.1.total_cmp(&x.1).then((x.2, x.3).cmp(&(y.2, y.3))));
+    let mut adj: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n_region];
+    let mut forest = UnionFind::new(n_region);
+    for &(t, _, a, b) in &pairs {
+        if forest.union(a, b) {
+            adj[a as usize].push((b as usize, t));
+            adj[b as usize].push((a as usize, -t));
+        }
+    }
+    let mut roots: Vec<usize> = (0..n_region).filter(|&r| !adj[r].is_empty()).collect();
+    roots.sort_by(|&x, &y| size[y].cmp(&size[x]).then(x.cmp(&y)));
+    let mut shift = vec![f64::NAN; n_region];
+    for root in roots {
+        if shift[root].is_finite() {
+            continue;
+        }
+        shift[root] = 0.0;
+        let mut stack = vec![root];
+        while let Some(i) = stack.pop() {
+            for &(j, t) in &adj[i] {
+                if !shift[j].is_finite() {
+                    // t is the target of s_i - s_j.
+                    shift[j] = shift[i] - t;
+                    stack.push(j);
+                }
+            }
+        }
+    }
+    u.par_iter_mut()
+        .with_min_len(super::PAR_MIN)
+        .zip(comp0.par_iter())
+        .for_each(|(ui, &c)| {
+            let s = shift[region[c as usize] as usize];
+            if s.is_finite() {
+                *ui += s;
+            }
+        });
+    moved
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cc::edges::test_graph;
+    use crate::cc::initial_components;
+    use relief_geom::{dot3, normalize3, Intrinsics};
+
+    /// A 48 x 24 roof, principal point (cx, 11.5): two planes through one 3D line, the depth map their
+    /// nearer depth (a crease down the image), with each pixel's normal of
+    /// the plane it shows. Returns the graph, each unknown's true log depth
+    /// and whether it lies on the right plane.
+    fn roof(cx: f64) -> (Edges, Vec<f64>, Vec<bool>) {
+        let (w, h) = (48, 24);
+        let k = Intrinsics {
+            fx: 600.0,
+            fy: 600.0,
+            cx,
+            cy: 11.5,
+        };
+        let ray = |g: usize| {
+            [
+                ((g % w) as f64 - k.cx) / k.fx,
+                ((g / w) as f64 - k.cy) / k.fy,
+                1.0,
+            ]
+        };
+        // Mirror normals: the crease runs down the column x = cx (23.5: on
+        // the midpoints between columns 23 and 24, where the tangent planes'
+        // ratio is exact).
+        let n1 = normalize3([0.3, 0.1, -1.0]);
+        let n2 = normalize3([-0.3, 0.1, -1.0]);
+        let p0 = [0.0, 0.0, 100.0];
+        let z = |n: [f64; 3], g: usize| dot3(n, p0) / dot3(n, ray(g));
+        let right = |g: usize| z(n2, g) < z(n1, g);
+        let (edges, pixels) = test_graph(w, h, &k, |_| false, |g| if right(g) { n2 } else { n1 });
+        let u = pixels
+            .iter()
+            .map(|&g| z(n1, g as usize).min(z(n2, g as usize)).ln())
+            .collect();
+        let side = pixels.iter().map(|&g| right(g as usize)).collect();
+        (edges, u, side)
+    }
+
+    /// The relative log offset of the right plane after the piece
+    /// consensus, started 5e-3 (0.5 %) too far: no crease edge fits.
+    fn moved_back(cx: f64) -> f64 {
+        let (edges, truth, right) = roof(cx);
+        let (comp0, n0) = initial_components(&edges, truth.len());
+        assert_eq!(n0, 2, "one component per plane");
+        let mut u: Vec<f64> = truth
+            .iter()
+            .zip(&right)
+            .map(|(t, &r)| t + if r { 5e-3 } else { 0.0 })
+            .collect();
+        assert_eq!(piece_consensus(&edges, &comp0, n0, &mut u, 1e-4), 1);
+        let off: Vec<(f64, bool)> = u
+            .iter()
+            .zip(&truth)
+            .map(|(a, b)| a - b)
+            .zip(right)
+            .collect();
+        let first = |side: bool| off.iter().find(|o| o.1 == side).unwrap().0;
+        let (l, r) = (first(false), first(true));
+        let rigid = off
+            .iter()
+            .all(|&(o, side)| (o - if side { r } else { l }).abs() < 1e-12);
+        assert!(rigid, "pieces move rigidly");
+        r - l
+    }
+
+    #[test]
+    fn a_piece_that_sits_off_its_crease_moves_back() {
+        let rel = moved_back(23.5);
+        assert!(rel.abs() < 1e-9, "crease on the midpoints: error {rel:.2e}");
+        // 0.2 px off the midpoints the crease edges share a bias of about
+        // 2e-4, and the piece follows them there (the midpoint rule's limit,
+        // the suite's occ12): within the window, not back at 5e-3.
+        let rel = moved_back(23.7);
+        assert!(rel.abs() < WINDOW, "crease 0.2 px off: error {rel:.2e}");
+    }
+
+    #[test]
+    fn pieces_that_already_fit_are_left_bit_for_bit() {
+        let (edges, truth, _) = roof(23.5);
+        let (comp0, n0) = initial_components(&edges, truth.len());
+        let mut u = truth.clone();
+        assert_eq!(piece_consensus(&edges, &comp0, n0, &mut u, 1e-4), 0);
+        assert!(u
+            .iter()
+            .zip(&truth)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+}
