@@ -3,6 +3,10 @@
 //! recorded in `shared/reference/continuous-components.md` (MADE in mm,
 //! the authors' code could not run), and goblet with a sparse depth prior.
 //!
+//! With the piece consensus (issue 18, `CcParams::piece_fit`): pot1 0.3948
+//! (port 0.392; a pair of its pieces moves), the other seven bit for bit as
+//! below: seven within 10 % (all but buddha), mean without goblet 0.140.
+//!
 //! With the one multigrid stack (issue 19; amg's levels, sweeps and coarsest
 //! solve for cc's systems): bear 0.0166 (port 0.017), buddha 0.2383
 //! (0.119), cat 0.0371 (0.041), cow 0.0752 (0.091), goblet 9.398 (9.501),
@@ -58,7 +62,7 @@ const MEASURED_MADE: [(&str, f64); 8] = [
     ("cat", 0.0371),
     ("cow", 0.0752),
     ("goblet", 9.398),
-    ("pot1", 0.4392),
+    ("pot1", 0.3948),
     ("pot2", 0.1227),
     ("reading", 0.0977),
 ];
@@ -106,7 +110,7 @@ fn diligent_made_against_the_port() {
     let mean = sum_without_goblet / 7.0;
     println!("{within} of 8 within 10 % of the port; mean without goblet {mean:.4} mm");
     assert!(mean < 0.15, "mean MADE without goblet {mean:.4} mm");
-    // The issue asks for six; this build reaches six (all but buddha and pot1).
+    // The issue asks for six; this build reaches seven (all but buddha).
     assert!(within >= 6, "only {within} objects within 10 % of the port");
 }
 

@@ -7,7 +7,8 @@
 //! edges (> 10 mm), the 10/50/90 % quantiles of their signed log-depth
 //! residuals times 1500 mm (at a crease the residual is the error in the two
 //! parts' relative offset), their total weights, and at a merge which kind
-//! of edge the Boruvka picks chose. Last, MADE (one median scale, mm).
+//! of edge the Boruvka picks chose. Last, per part its MADE and median log
+//! offset after the global median scale, and the MADE (one median scale, mm).
 //!
 //!     cargo run --release -p relief-recon-cli --example cc_trace -- SCENE [WIDTH [MIN_EDGES]]
 //!
@@ -45,7 +46,8 @@ fn main() -> anyhow::Result<()> {
         .map_or(Ok(defaults.consensus_min_edges), |a| a.parse())?;
     // SHIFT="dx,dy": render the scene named by the folder in-process with
     // f64 normals and the principal point moved by (dx, dy) pixels, as
-    // `occ_subpixel` does, instead of reading its files.
+    // `occ_subpixel` does, instead of reading its files; DOWNSCALE=N renders
+    // at 1/N of the DiLiGenT camera's resolution.
     let (normals, mask, depth, k, parts) = match std::env::var("SHIFT") {
         Ok(shift) => {
             let (dx, dy) = shift.split_once(',').expect("SHIFT=dx,dy");
@@ -70,7 +72,8 @@ fn main() -> anyhow::Result<()> {
                 .collect::<Result<_, _>>()?;
             let refs: Vec<_> = meshes.iter().collect();
             let composed = relief_synth::compose_scene(&scene.parts, &refs, &scene.view());
-            let (mut k, w, h) = relief_synth::diligent_camera_downscaled(1);
+            let down: usize = std::env::var("DOWNSCALE").map_or(1, |v| v.parse().unwrap());
+            let (mut k, w, h) = relief_synth::diligent_camera_downscaled(down);
             k.cx += dx;
             k.cy += dy;
             let r = relief_synth::rasterize(
@@ -200,6 +203,32 @@ fn main() -> anyhow::Result<()> {
     ratios.sort_by(f64::total_cmp);
     let s = ratios[ratios.len() / 2];
     let made = pairs.iter().map(|(gt, d)| (gt - s * d).abs()).sum::<f64>() / pairs.len() as f64;
+    let n_parts = parts.iter().copied().max().unwrap_or(0);
+    for part_id in 1..=n_parts {
+        let mut v: Vec<(f64, f64)> = Vec::new();
+        for (g, &d) in out.depth.as_slice().iter().enumerate() {
+            let gt = depth.as_slice()[g];
+            if parts[g] == part_id
+                && d.is_finite()
+                && gt.is_finite()
+                && gt > 0.0
+                && mask.as_slice()[g]
+            {
+                v.push((gt, d));
+            }
+        }
+        if v.is_empty() {
+            continue;
+        }
+        let mut lr: Vec<f64> = v.iter().map(|(gt, d)| (gt / (s * d)).ln()).collect();
+        lr.sort_by(f64::total_cmp);
+        let part_made = v.iter().map(|(gt, d)| (gt - s * d).abs()).sum::<f64>() / v.len() as f64;
+        println!(
+            "part {part_id}: {} px, MADE {part_made:.3} mm, median log offset {:+.3e}",
+            v.len(),
+            lr[lr.len() / 2]
+        );
+    }
     println!(
         "MADE {made:.3} mm, {} iterations, {} merges, {} initial components, {secs:.2} s (traced)",
         out.info.iterations, out.info.merges, out.info.continuous_components

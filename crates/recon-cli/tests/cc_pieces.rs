@@ -2,14 +2,14 @@
 //! suite's bunny on a box (occ10), rendered in-process at full size the way
 //! `recon synth diligent --suite occlusion` writes it (16-bit normal PNG, read
 //! back). The bunny touches the box at a few visible contacts and occludes it
-//! along most of its outline; the scale IRLS's merges froze its offset 3.43
-//! mm off (MADE) with the build of issue 19, the piece consensus puts it back.
+//! along most of its outline; the scale IRLS's merges froze it 10 mm off
+//! (3.43 mm MADE) with the build of issue 19, the piece consensus puts it back.
 //!
-//! Measured with this build (MADE mm): cc 0.231, cc without the piece
+//! Measured with this build (MADE mm): cc 0.248, cc without the piece
 //! consensus 3.427, BiNI (reference mode) 0.252. Not every render is fixed:
 //! with f64 normals and the principal point moved by (0, 0) or (0, 0.25) px
-//! (`occ_subpixel`) cc gives 0.91 and 0.63 mm against BiNI's 0.25 and 0.38,
-//! where the bunny and the box fit well enough to form one piece.
+//! (`occ_subpixel`) cc gives 0.275 and 0.542 mm against BiNI's 0.252 and 0.376,
+//! and at half size 1.1-7.6 mm against 0.36-0.99 (docs/validation.md).
 
 use relief_bini::{integrate, integrate_cc, BiniParams, CcParams};
 use relief_geom::{DepthMap, NormalFrame, Projection};

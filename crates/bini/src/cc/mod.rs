@@ -26,7 +26,14 @@
 //!    picks its crossing edge with the smallest |residual| and components
 //!    merge along the picks (Boruvka: the count at least halves). It ends when
 //!    no edge crosses between components.
-//! 6. **Refinement** (relief's addition, not in the paper). A few
+//! 6. **Piece consensus** (relief's addition, issue 18; the `pieces` module).
+//!    Without a depth prior, the finished log depth splits into pieces whose
+//!    inside edges fit within [`CcParams::piece_fit`]; where two big pieces'
+//!    crossing edges agree on another relative offset far more than on the
+//!    current one (touching parts that also meet at occlusion jumps, whose
+//!    merge froze an offset that hung on rounding), the pieces move to it.
+//!    `piece_fit = 0` turns it off.
+//! 7. **Refinement** (relief's addition, not in the paper). A few
 //!    multigrid-CG steps of one weighted least-squares solve over every pixel
 //!    and edge, the non-continuous edges weighted by the squared outlier
 //!    factor of their final residuals (the `refine` module has the reasoning

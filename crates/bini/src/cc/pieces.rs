@@ -5,8 +5,8 @@
 //! they freeze can hang on rounding (the suite's bunny on a box: 0.2 or 3.4
 //! mm). Once the IRLS is done, the log depth splits into *pieces* whose
 //! inside edges fit: regions grow from the initial continuous components
-//! across pairs where at least half the crossing edges fit within
-//! `fit`, strongest pairs first. Between two big pieces the edges that
+//! across pairs where nine tenths, then three quarters, then half of the
+//! crossing edges fit within `fit` ([`SHARES`]). Between two big pieces the edges that
 //! really join them (contacts, creases) agree on one offset and the jump
 //! edges scatter with the jump height. So each big pair's densest
 //! [`WINDOW`] of residuals is a guess of its offset error; where that window
@@ -29,6 +29,8 @@ pub(super) const WINDOW: f64 = 3e-4;
 pub(super) const MIN_EDGES: usize = 32;
 /// Pieces with fewer pixels are left as they are.
 pub(super) const MIN_PIXELS: usize = 256;
+/// The fitting shares at which regions join, in order.
+pub(super) const SHARES: [f64; 3] = [0.9, 0.75, 0.5];
 /// The densest window must hold this many times the edges that fit now.
 pub(super) const DOMINANCE: f64 = 2.0;
 
@@ -72,28 +74,34 @@ pub(super) fn piece_consensus(
             }
         })
         .collect();
-    // Regions: rounds of decreasing fitting counts, so that a small
-    // component at a silhouette joins its own surface before a chance fit
+    // Regions: rounds at decreasing fitting shares, each repeated until
+    // nothing joins, so that a small component at a silhouette joins its
+    // own surface (where nearly all its edges fit) before a chance fit
     // glues it to the surface behind.
     let mut uf = UnionFind::new(n0);
     let mut crossing: Vec<u32> = (0..edges.len() as u32)
         .filter(|&e| comp0[edges.a[e as usize] as usize] != comp0[edges.b[e as usize] as usize])
         .collect();
-    for min_fit in [64usize, 32, 16, 8, 4, 2, 1] {
-        let keyed = group(edges, comp0, &mut |c| uf.find(c), &crossing);
-        crossing = keyed.iter().map(|&(_, e)| e).collect();
-        let mut joins = Vec::new();
-        for run in keyed.chunk_by(|x, y| x.0 == y.0) {
-            let fits = run
-                .iter()
-                .filter(|&&(_, e)| resid[e as usize].abs() < fit)
-                .count();
-            if fits >= min_fit && 2 * fits >= run.len() {
-                joins.push(run[0].0);
+    for share in SHARES {
+        loop {
+            let keyed = group(edges, comp0, &mut |c| uf.find(c), &crossing);
+            crossing = keyed.iter().map(|&(_, e)| e).collect();
+            let mut joins = Vec::new();
+            for run in keyed.chunk_by(|x, y| x.0 == y.0) {
+                let fits = run
+                    .iter()
+                    .filter(|&&(_, e)| resid[e as usize].abs() < fit)
+                    .count();
+                if fits >= 1 && fits as f64 >= share * run.len() as f64 {
+                    joins.push(run[0].0);
+                }
             }
-        }
-        for key in joins {
-            uf.union((key >> 32) as u32, key as u32);
+            if joins.is_empty() {
+                break;
+            }
+            for key in joins {
+                uf.union((key >> 32) as u32, key as u32);
+            }
         }
     }
     let (region, n_region) = uf.labels();
