@@ -7,6 +7,9 @@
 //!
 //!     cargo run --release -p relief-recon-cli --example occ_subpixel -- [DOWNSCALE [SCENE [MIN_EDGES [CONTESTED]]]]
 //!
+//! `NO_PIECES=1` turns the piece consensus off (`CcParams::piece_fit = 0`);
+//! `NOISE_DEG=s` adds Gaussian normal noise of about s degrees.
+//!
 //! SCENE filters by name prefix (default: occ09-occ13); MIN_EDGES and
 //! CONTESTED override `CcParams::consensus_min_edges` / `_contested`.
 
@@ -62,6 +65,26 @@ fn made(depth: &DepthMap, gt: &DepthMap) -> f64 {
     pairs.iter().map(|(g, d)| (g - s * d).abs()).sum::<f64>() / pairs.len() as f64
 }
 
+/// Turns every normal by about `sigma` radians: a Gaussian tangent offset
+/// per axis (Box-Muller over a fixed xorshift sequence), renormalised.
+fn add_noise(normals: &mut relief_geom::NormalMap, sigma: f64) {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut uniform = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    for n in normals.as_mut_slice() {
+        if !n.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        let mut g = || (-2.0 * uniform().ln()).sqrt() * (std::f64::consts::TAU * uniform()).cos();
+        let m = [n[0] + sigma * g(), n[1] + sigma * g(), n[2] + sigma * g()];
+        *n = relief_geom::normalize3(m);
+    }
+}
+
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let downscale: usize = args.first().map_or(Ok(1), |a| a.parse())?;
@@ -74,8 +97,17 @@ fn main() -> anyhow::Result<()> {
         consensus_contested: args
             .get(3)
             .map_or(Ok(defaults.consensus_contested), |a| a.parse())?,
+        // NO_PIECES=1: without the piece consensus.
+        piece_fit: if std::env::var_os("NO_PIECES").is_some() {
+            0.0
+        } else {
+            defaults.piece_fit
+        },
         ..defaults
     };
+    // NOISE_DEG=s: each normal turned by a Gaussian angle of s degrees per
+    // axis (a fixed xorshift sequence), as a learned estimator's are.
+    let noise_deg: f64 = std::env::var("NOISE_DEG").map_or(Ok(0.0), |v| v.parse())?;
     let (k0, w, h) = diligent_camera_downscaled(downscale);
     let bunny = std::path::PathBuf::from("../shared/data/stanford-bunny/stanford-bunny.obj");
     let spot = std::path::PathBuf::from("../shared/data/keenan-spot/spot_triangulated.obj");
@@ -110,7 +142,10 @@ fn main() -> anyhow::Result<()> {
             let mut k = k0;
             k.cx += dx;
             k.cy += dy;
-            let r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
+            let mut r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
+            if noise_deg > 0.0 {
+                add_noise(&mut r.normals, noise_deg.to_radians());
+            }
             let projection = Projection::Perspective(k);
             let bini = integrate(&r.normals, &r.mask, &projection, &BiniParams::default())?;
             let cc = integrate_cc(&r.normals, &r.mask, &projection, &cc_params, &mut |_| {})?;
