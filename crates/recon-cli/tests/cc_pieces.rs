@@ -22,16 +22,7 @@ use common::{shared, Scratch};
 
 /// MADE after one median scale (BiNI's protocol), in the scene's mm.
 fn made(depth: &DepthMap, gt: &DepthMap) -> f64 {
-    let mut pairs = Vec::new();
-    for (&d, &g) in depth.as_slice().iter().zip(gt.as_slice()) {
-        if d.is_finite() && g.is_finite() && g > 0.0 && d > 0.0 {
-            pairs.push((g, d));
-        }
-    }
-    let mut ratios: Vec<f64> = pairs.iter().map(|(g, d)| g / d).collect();
-    ratios.sort_by(f64::total_cmp);
-    let s = ratios[ratios.len() / 2];
-    pairs.iter().map(|(g, d)| (g - s * d).abs()).sum::<f64>() / pairs.len() as f64
+    relief_metrics::bini_made(depth, gt).expect("compared pixels")
 }
 
 #[test]
