@@ -5,11 +5,11 @@
 //! along most of its outline; the scale IRLS's merges froze it 10 mm off
 //! (3.43 mm MADE) with the build of issue 19, the piece consensus puts it back.
 //!
-//! Measured with this build (MADE mm): cc 0.248, cc without the piece
+//! Measured with this build (MADE mm): cc 0.250, cc without the piece
 //! consensus 3.427, BiNI (reference mode) 0.252. Not every render is fixed:
-//! with f64 normals and the principal point moved by (0, 0) or (0, 0.25) px
-//! (`occ_subpixel`) cc gives 0.275 and 0.542 mm against BiNI's 0.252 and 0.376,
-//! and at half size 1.1-7.6 mm against 0.36-0.99 (docs/validation.md).
+//! with f64 normals and the principal point moved by (0.37, 0.61) px
+//! (`occ_subpixel`) cc gives 0.250 against BiNI's 0.233, and at half size
+//! 1.1-15.0 mm against 0.36-0.99 (docs/validation.md).
 
 use relief_bini::{integrate, integrate_cc, BiniParams, CcParams};
 use relief_geom::{DepthMap, NormalFrame, Projection};

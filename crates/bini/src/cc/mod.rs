@@ -323,8 +323,9 @@ fn integrate_on_pool(
     info.converged = irls.cross.is_empty() && info.cg_capped == 0;
     let mut u = irls.log_depth();
     if params.piece_fit > 0.0 && px.prior.is_none() {
+        let gentle = pieces::gentle_edges(&px.edges, &px.pixels, normals);
         info.piece_moves =
-            pieces::piece_consensus(&px.edges, &comp0, n_comp, &mut u, params.piece_fit);
+            pieces::piece_consensus(&px.edges, &comp0, n_comp, &mut u, params.piece_fit, &gentle);
     }
     let t_refine = Instant::now();
     info.refine_cg_iterations = refine::refine(

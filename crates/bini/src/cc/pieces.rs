@@ -6,7 +6,10 @@
 //! mm). Once the IRLS is done, the log depth splits into *pieces* whose
 //! inside edges fit: regions grow from the initial continuous components
 //! across pairs where nine tenths, then three quarters, then half of the
-//! crossing edges fit within `fit` ([`SHARES`]). Between two big pieces the edges that
+//! crossing edges whose normals differ by at most [`JOIN_ANGLE_DEG`] fit
+//! within `fit` ([`SHARES`]): smooth patches join, and a crease, contact or
+//! jump stays a boundary between pieces even where cc's depth happens to
+//! fit some of its edges. Between two big pieces the edges that
 //! really join them (contacts, creases) agree on one offset and the jump
 //! edges scatter with the jump height. So each big pair's densest
 //! [`WINDOW`] of residuals is a guess of its offset error; where that window
@@ -16,10 +19,12 @@
 //!
 //! On real DiLiGenT normals the step moves one object (pot1: 0.439 -> 0.395
 //! mm MADE) and leaves seven bit for bit; on the occlusion suite it takes the
-//! bunny on a box from 3.43 to 0.23 mm (see docs/validation.md).
+//! bunny on a box from 3.43 to 0.25 mm and the touching scenes' mean from
+//! 1.29 to 0.51 (BiNI 0.64). At half resolution or with 3 degrees of normal
+//! noise it can move a piece by a false window (docs/validation.md).
 
 use rayon::prelude::*;
-use relief_geom::UnionFind;
+use relief_geom::{dot3, normalize3, NormalMap, UnionFind};
 
 use super::edges::Edges;
 
@@ -33,6 +38,20 @@ pub(super) const MIN_PIXELS: usize = 256;
 pub(super) const SHARES: [f64; 3] = [0.9, 0.75, 0.5];
 /// The densest window must hold this many times the edges that fit now.
 pub(super) const DOMINANCE: f64 = 2.0;
+/// Regions join across edges whose normals differ by at most this (degrees).
+pub(super) const JOIN_ANGLE_DEG: f64 = 45.0;
+
+/// Per edge: are its two normals within [`JOIN_ANGLE_DEG`]? (`pixels`: the
+/// grid index of each unknown.)
+pub(super) fn gentle_edges(edges: &Edges, pixels: &[u32], normals: &NormalMap) -> Vec<bool> {
+    let cos_join = JOIN_ANGLE_DEG.to_radians().cos();
+    let unit = |i: u32| normalize3(normals.as_slice()[pixels[i as usize] as usize]);
+    (0..edges.len())
+        .into_par_iter()
+        .with_min_len(super::PAR_MIN)
+        .map(|e| dot3(unit(edges.a[e]), unit(edges.b[e])) >= cos_join)
+        .collect()
+}
 
 /// The crossing edges of `edges` between different `label[comp0[pixel]]`,
 /// grouped by (lower, higher) label: (key, edge) sorted by key then edge.
@@ -55,13 +74,15 @@ fn group(
 }
 
 /// Moves `u` (log depth per unknown) by one offset per piece; `comp0` are
-/// the `n0` initial continuous components. Returns the piece pairs moved.
+/// the `n0` initial continuous components, `gentle` the edges regions may
+/// join across ([`gentle_edges`]). Returns the piece pairs moved.
 pub(super) fn piece_consensus(
     edges: &Edges,
     comp0: &[u32],
     n0: usize,
     u: &mut [f64],
     fit: f64,
+    gentle: &[bool],
 ) -> usize {
     let resid: Vec<f64> = (0..edges.len())
         .into_par_iter()
@@ -90,9 +111,10 @@ pub(super) fn piece_consensus(
             for run in keyed.chunk_by(|x, y| x.0 == y.0) {
                 let fits = run
                     .iter()
-                    .filter(|&&(_, e)| resid[e as usize].abs() < fit)
+                    .filter(|&&(_, e)| gentle[e as usize] && resid[e as usize].abs() < fit)
                     .count();
-                if fits >= 1 && fits as f64 >= share * run.len() as f64 {
+                let n = run.iter().filter(|&&(_, e)| gentle[e as usize]).count();
+                if fits >= 1 && fits as f64 >= share * n as f64 {
                     joins.push(run[0].0);
                 }
             }
@@ -253,7 +275,10 @@ mod tests {
             .zip(&right)
             .map(|(t, &r)| t + if r { 5e-3 } else { 0.0 })
             .collect();
-        assert_eq!(piece_consensus(&edges, &comp0, n0, &mut u, 1e-4), 1);
+        assert_eq!(
+            piece_consensus(&edges, &comp0, n0, &mut u, 1e-4, &vec![true; edges.len()]),
+            1
+        );
         let off: Vec<(f64, bool)> = u
             .iter()
             .zip(&truth)
@@ -285,7 +310,10 @@ mod tests {
         let (edges, truth, _) = roof(23.5);
         let (comp0, n0) = initial_components(&edges, truth.len());
         let mut u = truth.clone();
-        assert_eq!(piece_consensus(&edges, &comp0, n0, &mut u, 1e-4), 0);
+        assert_eq!(
+            piece_consensus(&edges, &comp0, n0, &mut u, 1e-4, &vec![true; edges.len()]),
+            0
+        );
         assert!(u
             .iter()
             .zip(&truth)
