@@ -26,7 +26,7 @@ pub enum FrameArg {
 pub enum MethodArg {
     /// Bilateral normal integration (Cao et al. 2022).
     Bini,
-    /// Continuous components (Milano et al. 2026): one scale per smooth component; needs --intrinsics.
+    /// Continuous components (Milano et al. 2026): one scale per smooth component; needs --intrinsics. Also writes pieces.png and warns about pieces whose depth the normals do not fix (parts that meet the rest only at depth jumps).
     Cc,
     /// Poisson integration: equal weights (k = 0), one exact solve.
     Poisson,
@@ -301,7 +301,14 @@ impl IntegrateArgs {
     pub fn execute(&self) -> Result<serde_json::Value> {
         let t_start = Instant::now();
         let inputs = self.read_inputs()?;
-        let mut staging = Outputs::plan(&self.output, &self.input_paths(), self.obj, self.gltf)?;
+        let pieces = matches!(self.method, MethodArg::Cc);
+        let mut staging = Outputs::plan(
+            &self.output,
+            &self.input_paths(),
+            self.obj,
+            self.gltf,
+            pieces,
+        )?;
         let mut params = self.params();
         if let Some(prior) = &inputs.prior {
             params.prior = Some(DepthPrior {
@@ -353,7 +360,7 @@ impl IntegrateArgs {
         // Mesh (then its files and its picture), scores and the other files are independent:
         // all three run side by side. Each phase's seconds are its own; they
         // overlap, and `total` is the wall time.
-        let files = staging.files(self.obj, self.gltf)?;
+        let files = staging.files(self.obj, self.gltf, pieces)?;
         let (meshed, (scored, written)) = rayon::join(
             || {
                 let t = Instant::now();
@@ -389,7 +396,7 @@ impl IntegrateArgs {
         let write_seconds = written? + mesh_written?;
         let mut report = report::build(self, &inputs, &out, &mesh, &params);
         report["metrics"] = metrics;
-        report["warnings"] = self.warnings(&inputs).into();
+        report["warnings"] = self.warnings(&inputs, &out).into();
         report::set_seconds(
             &mut report,
             &out,
@@ -408,8 +415,31 @@ impl IntegrateArgs {
 
     /// What the user should know about this run's input and settings, one
     /// sentence each (also in `report.json`).
-    fn warnings(&self, inputs: &Inputs) -> Vec<String> {
+    fn warnings(&self, inputs: &Inputs, result: &relief_bini::BiniOutput) -> Vec<String> {
         let mut out = Vec::new();
+        if let Some(pieces) = &result.pieces {
+            let unknown: Vec<_> = pieces.unknown(report::PIECE_MIN_PIXELS).collect();
+            if !unknown.is_empty() {
+                let pixels: usize = unknown.iter().map(|(_, p)| p.pixels).sum();
+                let labels: Vec<String> =
+                    unknown.iter().take(8).map(|(l, _)| l.to_string()).collect();
+                let more = if unknown.len() > 8 { ", ..." } else { "" };
+                let reference = if pieces.pieces.iter().any(|p| p.prior_pixels > 0) {
+                    "the depth prior"
+                } else {
+                    "piece 1 (the largest)"
+                };
+                out.push(format!(
+                    "{} piece(s) of {pixels} pixels ({:.1} % of the domain; pieces.png labels {}{more}) \
+                     meet the rest only at depth jumps or at edges that do not fit: their depths \
+                     relative to {reference} are not fixed by the normals; one --depth-prior \
+                     pixel in each (report.json cc.pieces.unknown[].sample) fixes it",
+                    unknown.len(),
+                    100.0 * pixels as f64 / result.info.pixels.max(1) as f64,
+                    labels.join(", "),
+                ));
+            }
+        }
         if let (Some(prior), MethodArg::Bini) = (&inputs.prior, self.method) {
             let (pixels, mask) = prior_coverage(prior, &inputs.mask);
             if pixels > 0 && (pixels as f64) < SPARSE_PRIOR_FRACTION * mask as f64 {

@@ -26,6 +26,10 @@ pub const OUTPUT_FILES: [&str; 9] = [
 pub const OBJ_FILE: &str = "mesh.obj";
 /// Written with `--gltf`.
 pub const GLB_FILE: &str = "mesh.glb";
+/// Written with `--method cc`: each pixel's piece (16-bit gray, 0 outside
+/// the domain, `report.json`'s `cc.pieces` labels; which pieces' depths the
+/// normals fix).
+pub const PIECES_FILE: &str = "pieces.png";
 
 /// The staged outputs of one `bini integrate` run.
 pub struct Outputs {
@@ -34,8 +38,11 @@ pub struct Outputs {
 
 impl Outputs {
     /// Checks that OUT can take the outputs without overwriting an input.
-    pub fn plan(out: &Path, inputs: &[&Path], obj: bool, gltf: bool) -> Result<Self> {
+    pub fn plan(out: &Path, inputs: &[&Path], obj: bool, gltf: bool, pieces: bool) -> Result<Self> {
         let mut names = OUTPUT_FILES.to_vec();
+        if pieces {
+            names.push(PIECES_FILE);
+        }
         if obj {
             names.push(OBJ_FILE);
         }
@@ -49,7 +56,7 @@ impl Outputs {
 
     /// Reserves the staged paths of the depth maps, mesh and pictures, so
     /// that they can be written side by side.
-    pub fn files(&mut self, obj: bool, gltf: bool) -> Result<Files> {
+    pub fn files(&mut self, obj: bool, gltf: bool, pieces: bool) -> Result<Files> {
         let s = &mut self.staging;
         Ok(Files {
             depth_npy: s.path("depth.npy")?,
@@ -62,6 +69,7 @@ impl Outputs {
             weights_horizontal: s.path("weights_horizontal.png")?,
             weights_vertical: s.path("weights_vertical.png")?,
             normals: s.path("normals.png")?,
+            pieces: pieces.then(|| s.path(PIECES_FILE)).transpose()?,
         })
     }
 
@@ -72,11 +80,11 @@ impl Outputs {
         Ok(())
     }
 
-    /// Moves every staged file into OUT; a `mesh.obj` or `mesh.glb` of an
-    /// earlier run with `--obj` or `--gltf` would no longer match and is
-    /// removed.
+    /// Moves every staged file into OUT; a `mesh.obj`, `mesh.glb` or
+    /// `pieces.png` of an earlier run with `--obj`, `--gltf` or `--method cc`
+    /// would no longer match and is removed.
     pub fn commit(self) -> Result<()> {
-        self.staging.commit(&[OBJ_FILE, GLB_FILE])?;
+        self.staging.commit(&[OBJ_FILE, GLB_FILE, PIECES_FILE])?;
         Ok(())
     }
 }
@@ -93,6 +101,7 @@ pub struct Files {
     weights_horizontal: PathBuf,
     weights_vertical: PathBuf,
     normals: PathBuf,
+    pieces: Option<PathBuf>,
 }
 
 impl Files {
@@ -120,6 +129,16 @@ impl Files {
                     domain,
                 )?;
                 relief_io::write_normals_png(&self.normals, &inputs.normals, &inputs.mask)?;
+                if let (Some(path), Some(pieces)) = (&self.pieces, &out.pieces) {
+                    let (w, h) = pieces.label.size();
+                    let gray: Vec<u16> = pieces
+                        .label
+                        .as_slice()
+                        .iter()
+                        .map(|&l| l.min(u32::from(u16::MAX)) as u16)
+                        .collect();
+                    relief_io::write_png_gray16(path, w, h, &gray)?;
+                }
                 Ok(())
             },
         );

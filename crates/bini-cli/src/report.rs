@@ -69,8 +69,45 @@ pub fn build(
             "refine_cg_iterations": info.refine_cg_iterations,
             "piece_moves": info.piece_moves,
         });
+        if let Some(pieces) = &out.pieces {
+            report["cc"]["pieces"] = pieces_json(pieces);
+        }
     }
     report
+}
+
+/// Unknown pieces smaller than this are only counted in `report.json`
+/// and not warned about.
+pub const PIECE_MIN_PIXELS: usize = 256;
+
+/// `cc.pieces`: how many, the reference, the big pieces whose depth is
+/// unknown (label in `pieces.png`, pixels, a sample pixel) and the small
+/// ones' totals.
+fn pieces_json(pieces: &relief_bini::Pieces) -> Value {
+    let unknown: Vec<Value> = pieces
+        .unknown(PIECE_MIN_PIXELS)
+        .map(|(label, p)| json!({ "label": label, "pixels": p.pixels, "sample": [p.sample.0, p.sample.1] }))
+        .collect();
+    let small: Vec<&relief_bini::Piece> = pieces
+        .pieces
+        .iter()
+        .filter(|p| !p.known && p.pixels < PIECE_MIN_PIXELS)
+        .collect();
+    let known: Vec<Value> = pieces
+        .pieces
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.known)
+        .map(|(i, p)| json!({ "label": i + 1, "pixels": p.pixels, "prior_pixels": p.prior_pixels }))
+        .collect();
+    json!({
+        "count": pieces.pieces.len(),
+        "known": known,
+        "unknown": unknown,
+        "unknown_pixels": pieces.unknown(PIECE_MIN_PIXELS).map(|(_, p)| p.pixels).sum::<usize>(),
+        "small_unknown_pieces": small.len(),
+        "small_unknown_pixels": small.iter().map(|p| p.pixels).sum::<usize>(),
+    })
 }
 
 fn angular_json(s: &AngularErrorStats) -> Value {

@@ -468,3 +468,45 @@ fn compare_runs_every_method() {
         made("bini")
     );
 }
+
+/// `--method cc` also writes `pieces.png` (16-bit labels, 0 outside the
+/// domain, 1 the reference piece) and `report.json`'s `cc.pieces`; a later
+/// run of another method into the same folder removes the stale map.
+#[test]
+fn cc_writes_its_pieces_and_other_methods_remove_them() {
+    let scratch = Scratch::new("outputs-cc-pieces");
+    let out = scratch.join("out");
+    let report = stdout_json(&bini_ok(with(
+        sample_args(&out),
+        &["--method", "cc", "--json", "-q"],
+    )));
+    let pieces = &report["cc"]["pieces"];
+    let count = pieces["count"].as_u64().expect("cc.pieces.count") as u32;
+    assert!(count >= 1, "{pieces:#}");
+    assert_eq!(pieces["known"][0]["label"], 1, "{pieces:#}");
+    let img = image::open(out.join("pieces.png")).expect("pieces.png");
+    let img = img.as_luma16().expect("16-bit gray");
+    let mask = relief_io::read_mask(&sample("mask.png"), None).unwrap();
+    assert_eq!(
+        (img.width() as usize, img.height() as usize),
+        (mask.width(), mask.height())
+    );
+    let mut per_label = vec![0u64; count as usize + 1];
+    for (i, p) in img.pixels().enumerate() {
+        let l = u32::from(p.0[0]);
+        assert!(l <= count, "label {l} of {count}");
+        assert_eq!(l > 0, mask.as_slice()[i], "pixel {i}: label {l}");
+        per_label[l as usize] += 1;
+    }
+    // The sample is one smooth surface: piece 1 holds nearly all of it.
+    let domain: u64 = per_label[1..].iter().sum();
+    assert_eq!(per_label[1], pieces["known"][0]["pixels"].as_u64().unwrap());
+    assert!(per_label[1] as f64 > 0.99 * domain as f64, "{per_label:?}");
+    assert_eq!(
+        pieces["unknown"].as_array().map(Vec::len),
+        Some(0),
+        "{pieces:#}"
+    );
+    bini_ok(with(sample_args(&out), &["-q"]));
+    assert!(!out.join("pieces.png").exists(), "stale pieces.png left");
+}

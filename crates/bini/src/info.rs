@@ -166,4 +166,51 @@ pub struct BiniOutput {
     pub domain: Mask,
     /// Iterations, energies, timings.
     pub info: BiniInfo,
+    /// Continuous-components integration: which pieces' depths the input
+    /// fixes (`None` for the other methods).
+    pub pieces: Option<Pieces>,
+}
+
+/// The pieces of a continuous-components result (issue 18): pixels whose
+/// log depths are tied together by edges that fit. Two pieces that meet
+/// only at depth jumps no normal sees (an object in front of another, a
+/// head in front of its own body) have a relative depth that nothing in
+/// the normals fixes: every method puts them somewhere. Piece 1, the
+/// largest, is the reference; without a depth prior every other piece's
+/// depth relative to it is unknown, and with one, the pieces that hold
+/// prior pixels are known.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pieces {
+    /// Per pixel: its piece's index into `pieces` plus one; 0 outside the
+    /// domain.
+    pub label: Grid<u32>,
+    /// The pieces, largest first.
+    pub pieces: Vec<Piece>,
+}
+
+/// One piece of a continuous-components result ([`Pieces`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Piece {
+    /// Pixels in it.
+    pub pixels: usize,
+    /// Of them, pixels with a depth-prior value.
+    pub prior_pixels: usize,
+    /// Its depth is fixed: the reference piece without a prior, or a piece
+    /// holding prior pixels.
+    pub known: bool,
+    /// A pixel of the piece near its centroid, `(col, row)`: where one
+    /// depth-prior value anchors it.
+    pub sample: (usize, usize),
+}
+
+impl Pieces {
+    /// The pieces whose depth is unknown and that hold at least
+    /// `min_pixels` pixels: (label, piece).
+    pub fn unknown(&self, min_pixels: usize) -> impl Iterator<Item = (u32, &Piece)> {
+        self.pieces
+            .iter()
+            .enumerate()
+            .filter(move |(_, p)| !p.known && p.pixels >= min_pixels)
+            .map(|(i, p)| (i as u32 + 1, p))
+    }
 }

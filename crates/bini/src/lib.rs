@@ -74,7 +74,9 @@ pub use params::{
 pub use cc::{integrate_cc, CcParams};
 #[doc(hidden)]
 pub use cc::{integrate_cc_traced, CcTrace};
-pub use info::{BiniError, BiniInfo, BiniOutput, Excluded, Progress, Timings, MIN_NORMAL_LENGTH};
+pub use info::{
+    BiniError, BiniInfo, BiniOutput, Excluded, Piece, Pieces, Progress, Timings, MIN_NORMAL_LENGTH,
+};
 use problem::Problem;
 
 /// An integration method.
@@ -174,6 +176,7 @@ pub fn integrate_method(
                     ..BiniInfo::default()
                 },
                 domain,
+                pieces: None,
             })
         }
     }
@@ -249,6 +252,7 @@ pub fn integrate_with_progress(
         weights_horizontal: wh_grid,
         domain,
         info,
+        pieces: None,
     })
 }
 

@@ -8,7 +8,8 @@
 //!     cargo run --release -p relief-recon-cli --example occ_subpixel -- [DOWNSCALE [SCENE [MIN_EDGES [CONTESTED]]]]
 //!
 //! `NO_PIECES=1` turns the piece consensus off (`CcParams::piece_fit = 0`);
-//! `NOISE_DEG=s` adds Gaussian normal noise of about s degrees.
+//! `NOISE_DEG=s` adds Gaussian normal noise of about s degrees; `PIECES=1`
+//! checks cc's map of known and unknown pieces against the truth.
 //!
 //! SCENE filters by name prefix (default: occ09-occ13); MIN_EDGES and
 //! CONTESTED override `CcParams::consensus_min_edges` / `_contested`.
@@ -83,6 +84,53 @@ fn add_noise(normals: &mut relief_geom::NormalMap, sigma: f64) {
         let m = [n[0] + sigma * g(), n[1] + sigma * g(), n[2] + sigma * g()];
         *n = relief_geom::normalize3(m);
     }
+}
+
+/// PIECES=1: how well `pieces` says which depths are known. After the
+/// median scale, each pixel's error relative to the reference piece's
+/// median: pixels of known pieces more than 2 mm off, pixels of big
+/// unknown pieces whose median is within 2 mm, and of those more than 2 mm
+/// off.
+fn piece_check(depth: &DepthMap, gt: &DepthMap, pieces: &relief_bini::Pieces) -> [usize; 3] {
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let ok = |i: usize| {
+        let (d, g) = (depth.as_slice()[i], gt.as_slice()[i]);
+        d.is_finite() && g.is_finite() && g > 0.0 && d > 0.0
+    };
+    let n = depth.as_slice().len();
+    let scale = median(
+        (0..n)
+            .filter(|&i| ok(i))
+            .map(|i| gt.as_slice()[i] / depth.as_slice()[i])
+            .collect(),
+    );
+    let err = |i: usize| depth.as_slice()[i] * scale - gt.as_slice()[i];
+    let label = pieces.label.as_slice();
+    let errs_of = |l: u32| -> Vec<f64> {
+        (0..n)
+            .filter(|&i| ok(i) && label[i] == l)
+            .map(err)
+            .collect()
+    };
+    let e0 = median(errs_of(1));
+    let mut out = [0usize; 3];
+    for (l, p) in pieces.pieces.iter().enumerate() {
+        let l = l as u32 + 1;
+        let e = errs_of(l);
+        if e.is_empty() {
+            continue;
+        }
+        if p.known {
+            out[0] += e.iter().filter(|v| (*v - e0).abs() > 2.0).count();
+        } else if p.pixels >= 256 {
+            let off = (median(e.clone()) - e0).abs() > 2.0;
+            out[if off { 2 } else { 1 }] += e.len();
+        }
+    }
+    out
 }
 
 fn main() -> anyhow::Result<()> {
@@ -165,6 +213,18 @@ fn main() -> anyhow::Result<()> {
                     fmt(&bini.depth),
                     fmt(&cc.depth)
                 );
+            }
+            if std::env::var_os("PIECES").is_some() {
+                if let Some(p) = &cc.pieces {
+                    let [wrong_known, needless, flagged] = piece_check(&cc.depth, &r.depth, p);
+                    eprintln!(
+                        "{} {dx}/{dy}: pieces {}, unknown >= 256 px {}: off by > 2 mm but called known {wrong_known} px, \
+                         called unknown but within 2 mm {needless} px, called unknown and off {flagged} px",
+                        scene.name,
+                        p.pieces.len(),
+                        p.unknown(256).count()
+                    );
+                }
             }
             sums[0] += mb;
             sums[1] += mc;

@@ -54,10 +54,15 @@ fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
     let projection = Projection::Perspective(k);
     let cc = |params: &CcParams| {
         let out = integrate_cc(&normals, &r.mask, &projection, params, &mut |_| {}).unwrap();
-        (made(&out.depth, &r.depth), out.info.piece_moves)
+        (made(&out.depth, &r.depth), out.info.piece_moves, out.pieces)
     };
-    let (m_cc, moves) = cc(&CcParams::default());
-    let (m_off, _) = cc(&CcParams {
+    let (m_cc, moves, pieces) = cc(&CcParams::default());
+    // The bunny touches the box: one piece, no piece of unknown depth.
+    let unknown = pieces
+        .as_ref()
+        .map_or(usize::MAX, |p| p.unknown(256).count());
+    assert_eq!(unknown, 0, "occ10 has pieces of unknown depth");
+    let (m_off, _, _) = cc(&CcParams {
         piece_fit: 0.0,
         ..CcParams::default()
     });
@@ -72,5 +77,122 @@ fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
     assert!(
         m_cc <= 1.1 * m_bini + 0.02,
         "cc {m_cc:.3} mm against BiNI {m_bini:.3}"
+    );
+}
+
+/// Issue 18: cc's map of pieces whose depth the normals fix
+/// (`BiniOutput::pieces`), on the suite's Spot, sphere and box (occ13),
+/// rendered at full size through the 16-bit PNG. Spot's head hides its
+/// neck and meets the body and the box only at jumps: every mode puts it
+/// about 18-20 mm too far (cc 18.2 mm, BiNI 20.0), and the map must call it
+/// unknown, while the sphere and Spot's body, which touch the box, belong
+/// to the reference piece. Measured with this build: one unknown piece of
+/// 8,658 pixels, all Spot's, 18.2 mm off; the reference piece holds 89,281
+/// pixels, 14 of them more than 2 mm off. At three of five sub-pixel shifts
+/// (`PIECES=1 occ_subpixel`) the head is linked by chance fits and not
+/// flagged: the test is one-sided (docs/validation.md).
+#[test]
+fn spots_head_is_a_piece_of_unknown_depth() {
+    let scene = occlusion_suite()
+        .into_iter()
+        .find(|s| s.name == "occ13_spot_sphere_on_box")
+        .expect("occ13 in the suite");
+    let spot = relief_io::read_obj(&shared("data/keenan-spot/spot_triangulated.obj")).unwrap();
+    let meshes: Vec<_> = scene
+        .parts
+        .iter()
+        .map(|p| match p.shape {
+            PartShape::Spot => spot.clone(),
+            s => s.primitive_mesh().expect("a primitive part"),
+        })
+        .collect();
+    let refs: Vec<_> = meshes.iter().collect();
+    let composed = compose_scene(&scene.parts, &refs, &scene.view());
+    let (k, w, h) = diligent_camera_downscaled(1);
+    let r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
+    let tmp = Scratch::new("cc_unknown_pieces");
+    let png = tmp.0.join("normal_map.png");
+    relief_io::write_normal_map_png16(&png, &r.normals, &r.mask).unwrap();
+    let normals = relief_io::read_normal_map(&png, NormalFrame::OpenGl, [false; 3])
+        .unwrap()
+        .normals;
+    let projection = Projection::Perspective(k);
+    let out = integrate_cc(
+        &normals,
+        &r.mask,
+        &projection,
+        &CcParams::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let pieces = out.pieces.as_ref().expect("cc reports its pieces");
+    let spot_part = scene
+        .parts
+        .iter()
+        .position(|p| matches!(p.shape, PartShape::Spot))
+        .unwrap() as u32;
+    let parts = composed.part_map(&r.triangle);
+    // Each pixel's error after the median scale, relative to the reference
+    // piece's median error (mm).
+    let (depth, gt, label) = (
+        out.depth.as_slice(),
+        r.depth.as_slice(),
+        pieces.label.as_slice(),
+    );
+    let ok = |i: usize| depth[i].is_finite() && gt[i].is_finite() && gt[i] > 0.0;
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let scale = median(
+        (0..depth.len())
+            .filter(|&i| ok(i))
+            .map(|i| gt[i] / depth[i])
+            .collect(),
+    );
+    let err = |i: usize| depth[i] * scale - gt[i];
+    let errors = |l: u32| -> Vec<f64> {
+        (0..depth.len())
+            .filter(|&i| ok(i) && label[i] == l)
+            .map(err)
+            .collect()
+    };
+    let e1 = median(errors(1));
+    let unknown: Vec<_> = pieces.unknown(256).collect();
+    assert_eq!(
+        unknown.len(),
+        1,
+        "unknown pieces: {:?}",
+        pieces.pieces.iter().take(4).collect::<Vec<_>>()
+    );
+    let (l, head) = unknown[0];
+    let spot_px = (0..label.len())
+        .filter(|&i| label[i] == l && parts.as_slice()[i] == Some(spot_part))
+        .count();
+    let off = median(errors(l)) - e1;
+    let known_off = errors(1).iter().filter(|e| (*e - e1).abs() > 2.0).count();
+    println!(
+        "occ13: unknown piece {l}: {} px ({spot_px} Spot's), {off:+.2} mm off; reference {} px, {known_off} more than 2 mm off",
+        head.pixels, pieces.pieces[0].pixels
+    );
+    assert!(
+        spot_px as f64 >= 0.95 * head.pixels as f64,
+        "not Spot's head"
+    );
+    assert!(
+        (5000..12000).contains(&head.pixels),
+        "head of {} px",
+        head.pixels
+    );
+    assert!(off.abs() > 5.0, "the unknown piece is only {off:.2} mm off");
+    assert!(
+        (known_off as f64) < 0.01 * pieces.pieces[0].pixels as f64,
+        "{known_off} pixels of the reference piece more than 2 mm off"
+    );
+    let s = head.sample;
+    assert_eq!(
+        pieces.label.get(s.0, s.1),
+        Some(l),
+        "the sample lies in its piece"
     );
 }

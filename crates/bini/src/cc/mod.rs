@@ -40,9 +40,17 @@
 //!    and the measured effect: DiLiGenT bear 0.039 → 0.018 mm MADE, cat 0.063 →
 //!    0.039). [`CcParams::refine_iterations`] `= 0` gives the paper's method.
 //!
+//! 8. **Pieces** (relief's addition, issue 18; the `anchors` module). The
+//!    result's pieces (`BiniOutput::pieces`): regions linked by at least 32
+//!    crossing edges that fit and that a degree of normal error cannot move
+//!    out of the fit; the largest is the reference, and every piece not
+//!    linked to it (or, with a depth prior, holding no prior pixel) has a
+//!    depth the normals do not fix. One-sided: a piece called unknown is.
+//!
 //! Only ray directions enter, so the method needs a camera: orthographic input
 //! is refused with [`BiniError::NeedsCamera`].
 
+mod anchors;
 mod crossing;
 pub(crate) mod edges;
 mod graph;
@@ -57,7 +65,10 @@ use rayon::prelude::*;
 
 use relief_geom::{dot3, normalize3, Grid, Intrinsics, Mask, NormalMap, Projection, UnionFind};
 
-use crate::{BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Progress, Solver, Timings};
+use crate::{
+    BiniError, BiniInfo, BiniOutput, BiniParams, DepthPrior, Piece, Pieces, Progress, Solver,
+    Timings,
+};
 use edges::{Edges, NO_EDGE};
 use graph::gauge_ridge;
 use multigrid::mg_cg_csr;
@@ -310,11 +321,7 @@ fn integrate_on_pool(
     };
     info.cg_iterations.push(fill_iters);
 
-    let comp0 = if params.piece_fit > 0.0 {
-        comp.clone()
-    } else {
-        Vec::new()
-    };
+    let comp0 = comp.clone();
     let mut irls = ScaleIrls::new(&px, f, comp, n_comp, params);
     while !irls.cross.is_empty() && irls.iteration < params.max_iter {
         irls.step(&px, params, &mut info, &mut timings, progress, &mut trace);
@@ -322,8 +329,8 @@ fn integrate_on_pool(
     // Converged: every component merged into one per connected part.
     info.converged = irls.cross.is_empty() && info.cg_capped == 0;
     let mut u = irls.log_depth();
+    let gentle = pieces::gentle_edges(&px.edges, &px.pixels, normals);
     if params.piece_fit > 0.0 && px.prior.is_none() {
-        let gentle = pieces::gentle_edges(&px.edges, &px.pixels, normals);
         info.piece_moves =
             pieces::piece_consensus(&px.edges, &comp0, n_comp, &mut u, params.piece_fit, &gentle);
     }
@@ -338,6 +345,9 @@ fn integrate_on_pool(
     timings.solve += t_refine.elapsed().as_secs_f64();
     let gauged = gauge(&px, &irls, &u);
     let (depth, weights_vertical, weights_horizontal) = px.maps(&u, &gauged, params.k);
+    let informative =
+        anchors::informative_edges(&px.edges, &px.pixels, normals, 0.5 * (k.fx + k.fy));
+    let pieces = px.pieces(&comp0, n_comp, &u, &gentle, &informative);
     timings.total = t_start.elapsed().as_secs_f64();
     info.seconds = timings;
     Ok(BiniOutput {
@@ -346,6 +356,7 @@ fn integrate_on_pool(
         weights_horizontal,
         domain: px.domain,
         info,
+        pieces: Some(pieces),
     })
 }
 
@@ -437,6 +448,49 @@ impl Pixels {
     /// The depth map `exp(gauged)` and BiNI's weights of each pixel's "up"
     /// and "right" equations from the final residuals `u` of its four
     /// 4-neighbour edges, on the grid (NaN outside the domain).
+    /// Which pieces' depths are fixed ([`anchors`]), as the public map.
+    fn pieces(
+        &self,
+        comp0: &[u32],
+        n0: usize,
+        u: &[f64],
+        gentle: &[bool],
+        informative: &[bool],
+    ) -> Pieces {
+        let has_prior = |i: usize| self.prior.as_ref().is_some_and(|(pv, _)| pv[i].is_finite());
+        let (label, groups) = anchors::groups(
+            &self.edges,
+            comp0,
+            n0,
+            u,
+            gentle,
+            informative,
+            &has_prior,
+            &self.pixels,
+            self.w,
+        );
+        let mut grid = Grid::filled(self.w, self.h, 0u32);
+        for (&g, &l) in self.pixels.iter().zip(&label) {
+            grid.as_mut_slice()[g as usize] = l + 1;
+        }
+        let pieces = groups
+            .iter()
+            .map(|g| {
+                let p = self.pixels[g.sample as usize] as usize;
+                Piece {
+                    pixels: g.pixels,
+                    prior_pixels: g.prior_pixels,
+                    known: g.known,
+                    sample: (p % self.w, p / self.w),
+                }
+            })
+            .collect();
+        Pieces {
+            label: grid,
+            pieces,
+        }
+    }
+
     fn maps(&self, u: &[f64], gauged: &[f64], k: f64) -> (Grid<f64>, Grid<f64>, Grid<f64>) {
         let edges = &self.edges;
         let mut depth = Grid::filled(self.w, self.h, f64::NAN);

@@ -55,7 +55,7 @@ pub(super) fn gentle_edges(edges: &Edges, pixels: &[u32], normals: &NormalMap) -
 
 /// The crossing edges of `edges` between different `label[comp0[pixel]]`,
 /// grouped by (lower, higher) label: (key, edge) sorted by key then edge.
-fn group(
+pub(super) fn group(
     edges: &Edges,
     comp0: &[u32],
     label: &mut impl FnMut(u32) -> u32,
@@ -73,18 +73,10 @@ fn group(
     keyed
 }
 
-/// Moves `u` (log depth per unknown) by one offset per piece; `comp0` are
-/// the `n0` initial continuous components, `gentle` the edges regions may
-/// join across ([`gentle_edges`]). Returns the piece pairs moved.
-pub(super) fn piece_consensus(
-    edges: &Edges,
-    comp0: &[u32],
-    n0: usize,
-    u: &mut [f64],
-    fit: f64,
-    gentle: &[bool],
-) -> usize {
-    let resid: Vec<f64> = (0..edges.len())
+/// Per edge, `u_a - u_b` minus the edge's predicted log ratio; NaN for
+/// suspect edges.
+pub(super) fn residuals(edges: &Edges, u: &[f64]) -> Vec<f64> {
+    (0..edges.len())
         .into_par_iter()
         .with_min_len(super::PAR_MIN)
         .map(|e| {
@@ -94,11 +86,25 @@ pub(super) fn piece_consensus(
                 u[edges.a[e] as usize] - u[edges.b[e] as usize] - edges.log_ratio[e]
             }
         })
-        .collect();
-    // Regions: rounds at decreasing fitting shares, each repeated until
-    // nothing joins, so that a small component at a silhouette joins its
-    // own surface (where nearly all its edges fit) before a chance fit
-    // glues it to the surface behind.
+        .collect()
+}
+
+/// The regions that grow from the `n0` initial components `comp0` across
+/// pairs where the [`SHARES`] of the crossing `gentle` edges fit within
+/// `fit` (`resid`: [`residuals`]): the region of each component, their
+/// count, and the edges that cross between regions.
+pub(super) fn regions(
+    edges: &Edges,
+    comp0: &[u32],
+    n0: usize,
+    resid: &[f64],
+    fit: f64,
+    gentle: &[bool],
+) -> (Vec<u32>, usize, Vec<u32>) {
+    // Rounds at decreasing fitting shares, each repeated until nothing
+    // joins, so that a small component at a silhouette joins its own
+    // surface (where nearly all its edges fit) before a chance fit glues it
+    // to the surface behind.
     let mut uf = UnionFind::new(n0);
     let mut crossing: Vec<u32> = (0..edges.len() as u32)
         .filter(|&e| comp0[edges.a[e as usize] as usize] != comp0[edges.b[e as usize] as usize])
@@ -127,6 +133,22 @@ pub(super) fn piece_consensus(
         }
     }
     let (region, n_region) = uf.labels();
+    (region, n_region, crossing)
+}
+
+/// Moves `u` (log depth per unknown) by one offset per piece; `comp0` are
+/// the `n0` initial continuous components, `gentle` the edges regions may
+/// join across ([`gentle_edges`]). Returns the piece pairs moved.
+pub(super) fn piece_consensus(
+    edges: &Edges,
+    comp0: &[u32],
+    n0: usize,
+    u: &mut [f64],
+    fit: f64,
+    gentle: &[bool],
+) -> usize {
+    let resid = residuals(edges, u);
+    let (region, n_region, crossing) = regions(edges, comp0, n0, &resid, fit, gentle);
     let mut size = vec![0usize; n_region];
     for &c in comp0 {
         size[region[c as usize] as usize] += 1;

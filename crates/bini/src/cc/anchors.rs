@@ -1,0 +1,293 @@
+//! Issue 18: which pieces' depths the normals fix.
+//!
+//! Parts that meet only at occlusion jumps have relative depths that no
+//! normal sees: cc (like every mode) puts them somewhere, and the user
+//! should know which. After the refinement the log depth splits into
+//! regions as in the piece consensus ([`pieces::regions`], fit [`FIT`]);
+//! two regions (then two groups of them, to a fixpoint) are *linked* where
+//! at least [`LINK_MIN_EDGES`] of their crossing edges fit within
+//! [`LINK_FIT`], counting only edges whose prediction a degree of normal
+//! error cannot move out of that window ([`informative_edges`]: near a
+//! silhouette every offset fits). The largest group is the reference, and
+//! a group holding depth-prior pixels has its own depth; every other
+//! group's depth relative to them is unknown.
+//!
+//! The test is one-sided. Jump edges also fit where the solve put a part
+//! at one of its jump heights, and near-contact jumps hold as many fitting
+//! edges as real contacts do (docs/validation.md: on the occlusion suite
+//! no piece called unknown was within 2 mm of the truth, but three of the
+//! eight scenes of separate parts came out as one piece, and Spot's head
+//! in occ13 at three of five sub-pixel shifts): a piece called unknown is,
+//! a piece called known may not be.
+
+use rayon::prelude::*;
+use relief_geom::{normalize3, NormalMap, UnionFind};
+
+use super::edges::Edges;
+use super::pieces;
+
+/// Fit tolerance (log depth) of the regions and of a link's edges.
+pub(super) const FIT: f64 = 1e-4;
+/// A link needs at least this many fitting crossing edges.
+pub(super) const LINK_MIN_EDGES: usize = 32;
+/// Window (log depth) of a link's fitting edges.
+pub(super) const LINK_FIT: f64 = 3e-4;
+
+/// Normal error (degrees) that a link's edges must tolerate: an edge whose
+/// predicted log ratio would move by more than [`LINK_FIT`] under it does
+/// not count toward a link ([`informative_edges`]).
+pub(super) const NORMAL_ERROR_DEG: f64 = 1.0;
+
+/// Per edge: does its predicted log ratio move by less than [`LINK_FIT`]
+/// when its normals turn by [`NORMAL_ERROR_DEG`]? Across an edge of `l`
+/// pixels the tangent plane of a normal at angle theta from the view ray
+/// predicts a log ratio of about `(l / f) tan theta`, which moves by
+/// `(l / f) d theta / cos^2 theta`: near a silhouette (cos theta -> 0) any
+/// offset fits within a degree, so such edges say nothing about how two
+/// parts meet. (`focal_px`: the focal length in pixels, cos theta taken as
+/// the smaller |n_z| of the two normals.)
+pub(super) fn informative_edges(
+    edges: &Edges,
+    pixels: &[u32],
+    normals: &NormalMap,
+    focal_px: f64,
+) -> Vec<bool> {
+    let delta = NORMAL_ERROR_DEG.to_radians();
+    let nz = |i: u32| normalize3(normals.as_slice()[pixels[i as usize] as usize])[2].abs();
+    (0..edges.len())
+        .into_par_iter()
+        .with_min_len(super::PAR_MIN)
+        .map(|e| {
+            let (dc, dr) = super::edges::FORWARD[edges.dir[e] as usize];
+            let len = ((dc * dc + dr * dr) as f64).sqrt();
+            let c = nz(edges.a[e]).min(nz(edges.b[e]));
+            len * delta < LINK_FIT * focal_px * c * c
+        })
+        .collect()
+}
+
+/// One group of linked regions.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Group {
+    /// Unknowns in it.
+    pub pixels: usize,
+    /// Of them, with a depth-prior value.
+    pub prior_pixels: usize,
+    /// Its depth is fixed: the reference group, or one with prior pixels.
+    pub known: bool,
+    /// The unknown nearest to the group's centroid (on the grid).
+    pub sample: u32,
+}
+
+/// Per unknown its group (groups sorted by size, largest first), and the
+/// groups. `comp0`: the `n0` initial components; `u`: the final log depth;
+/// `gentle`: [`pieces::gentle_edges`]; `has_prior`: per unknown, whether
+/// the prior holds a value there; `pixels`, `width`: the grid index of
+/// each unknown and the grid width (for the samples).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn groups(
+    edges: &Edges,
+    comp0: &[u32],
+    n0: usize,
+    u: &[f64],
+    gentle: &[bool],
+    informative: &[bool],
+    has_prior: &dyn Fn(usize) -> bool,
+    pixels: &[u32],
+    width: usize,
+) -> (Vec<u32>, Vec<Group>) {
+    let resid = pieces::residuals(edges, u);
+    let (region, n_region, crossing) = pieces::regions(edges, comp0, n0, &resid, FIT, gentle);
+    let mut uf = UnionFind::new(n_region);
+    let mut crossing = crossing;
+    loop {
+        let keyed = pieces::group(
+            edges,
+            comp0,
+            &mut |c| uf.find(region[c as usize]),
+            &crossing,
+        );
+        crossing = keyed.iter().map(|&(_, e)| e).collect();
+        let mut joins = Vec::new();
+        for run in keyed.chunk_by(|x, y| x.0 == y.0) {
+            let inside = run
+                .iter()
+                .filter(|&&(_, e)| informative[e as usize] && resid[e as usize].abs() < LINK_FIT)
+                .count();
+            if inside >= LINK_MIN_EDGES {
+                joins.push(run[0].0);
+            }
+        }
+        if joins.is_empty() {
+            break;
+        }
+        for key in joins {
+            uf.union((key >> 32) as u32, key as u32);
+        }
+    }
+    let (of_region, n_group) = uf.labels();
+    let group_of = |i: usize| of_region[region[comp0[i] as usize] as usize] as usize;
+    // Sizes, prior pixels and centroids per group.
+    let mut acc = vec![(0usize, 0usize, 0f64, 0f64); n_group];
+    for i in 0..u.len() {
+        let g = &mut acc[group_of(i)];
+        let p = pixels[i] as usize;
+        g.0 += 1;
+        g.1 += usize::from(has_prior(i));
+        g.2 += (p % width) as f64;
+        g.3 += (p / width) as f64;
+    }
+    let mut order: Vec<usize> = (0..n_group).collect();
+    order.sort_by(|&a, &b| acc[b].0.cmp(&acc[a].0).then(a.cmp(&b)));
+    let mut rank = vec![0u32; n_group];
+    for (r, &g) in order.iter().enumerate() {
+        rank[g] = r as u32;
+    }
+    let any_prior = acc.iter().any(|g| g.1 > 0);
+    let mut out: Vec<Group> = order
+        .iter()
+        .enumerate()
+        .map(|(r, &g)| Group {
+            pixels: acc[g].0,
+            prior_pixels: acc[g].1,
+            known: if any_prior { acc[g].1 > 0 } else { r == 0 },
+            sample: u32::MAX,
+        })
+        .collect();
+    let label: Vec<u32> = (0..u.len()).map(|i| rank[group_of(i)]).collect();
+    // The sample: the member nearest to the centroid.
+    let mut best = vec![f64::INFINITY; n_group];
+    for (i, &l) in label.iter().enumerate() {
+        let g = order[l as usize];
+        let (cx, cy) = (acc[g].2 / acc[g].0 as f64, acc[g].3 / acc[g].0 as f64);
+        let p = pixels[i] as usize;
+        let d = ((p % width) as f64 - cx).powi(2) + ((p / width) as f64 - cy).powi(2);
+        if d < best[l as usize] {
+            best[l as usize] = d;
+            out[l as usize].sample = i as u32;
+        }
+    }
+    (label, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cc::edges::test_graph;
+    use crate::cc::initial_components;
+    use relief_geom::{dot3, normalize3, Intrinsics};
+
+    /// A 48 x 24 roof of two planes through one 3D line (the crease down
+    /// column 23.5), the right plane pushed back by `jump` (a factor on its
+    /// depth: 1 = touching), each pixel with its plane's normal. Returns the
+    /// groups of the true log depth.
+    fn roof_groups(jump: f64) -> (Vec<u32>, Vec<Group>) {
+        let (w, h) = (48, 24);
+        let k = Intrinsics {
+            fx: 600.0,
+            fy: 600.0,
+            cx: 23.5,
+            cy: 11.5,
+        };
+        let ray = |g: usize| {
+            [
+                ((g % w) as f64 - k.cx) / k.fx,
+                ((g / w) as f64 - k.cy) / k.fy,
+                1.0,
+            ]
+        };
+        let n1 = normalize3([0.3, 0.1, -1.0]);
+        let n2 = normalize3([-0.3, 0.1, -1.0]);
+        let p0 = [0.0, 0.0, 100.0];
+        let z = |n: [f64; 3], g: usize| dot3(n, p0) / dot3(n, ray(g));
+        let right = |g: usize| z(n2, g) < z(n1, g);
+        let (edges, pixels) = test_graph(w, h, &k, |_| false, |g| if right(g) { n2 } else { n1 });
+        let u: Vec<f64> = pixels
+            .iter()
+            .map(|&g| {
+                let g = g as usize;
+                if right(g) {
+                    (z(n2, g) * jump).ln()
+                } else {
+                    z(n1, g).ln()
+                }
+            })
+            .collect();
+        let (comp0, n0) = initial_components(&edges, u.len());
+        assert_eq!(n0, 2, "one component per plane");
+        let informative = vec![true; edges.len()];
+        groups(
+            &edges,
+            &comp0,
+            n0,
+            &u,
+            &informative,
+            &informative,
+            &|_| false,
+            &pixels,
+            w,
+        )
+    }
+
+    #[test]
+    fn planes_that_meet_at_a_crease_are_one_piece() {
+        let (label, groups) = roof_groups(1.0);
+        assert_eq!(groups.len(), 1);
+        assert!(groups[0].known && label.iter().all(|&l| l == 0));
+    }
+
+    #[test]
+    fn a_plane_behind_a_jump_is_its_own_piece_of_unknown_depth() {
+        // 2 % further: about 2 mm at 100 mm, no crossing edge fits.
+        let (label, groups) = roof_groups(1.02);
+        assert_eq!(groups.len(), 2);
+        assert!(groups[0].known && !groups[1].known);
+        assert_eq!(groups[0].pixels + groups[1].pixels, label.len());
+        assert_eq!(groups[0].pixels, groups[1].pixels, "24 columns each");
+        // The sample lies in its piece, near its centroid (column 35.5).
+        let s = groups[1].sample as usize;
+        assert_eq!(label[s], 1);
+    }
+
+    #[test]
+    fn grazing_edges_do_not_count_toward_a_link() {
+        // f = 600 px, a degree: an axis edge needs cos theta > 0.17.
+        let (edges, pixels) = test_graph(
+            4,
+            1,
+            &Intrinsics {
+                fx: 600.0,
+                fy: 600.0,
+                cx: 1.5,
+                cy: 0.0,
+            },
+            |_| false,
+            |g| {
+                if g < 2 {
+                    [0.0, 0.0, -1.0]
+                } else {
+                    normalize3([1.0, 0.0, -0.1])
+                }
+            },
+        );
+        let normals = relief_geom::NormalMap::from_vec(
+            4,
+            1,
+            (0..4)
+                .map(|g| {
+                    if g < 2 {
+                        [0.0, 0.0, -1.0]
+                    } else {
+                        normalize3([1.0, 0.0, -0.1])
+                    }
+                })
+                .collect(),
+        )
+        .unwrap();
+        let inf = informative_edges(&edges, &pixels, &normals, 600.0);
+        for e in 0..edges.len() {
+            let grazing = edges.b[e] >= 2;
+            assert_eq!(inf[e], !grazing, "edge {e}");
+        }
+    }
+}
