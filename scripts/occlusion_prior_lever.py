@@ -10,7 +10,7 @@ with the prior in three settings: the reference mode and the exact mode
 with `--lambda1 1e6`, and cc with its default prior weight. Prints MADE
 (BiNI protocol, mm) as a markdown table. Needs numpy and pillow.
 
-    python3 scripts/occlusion_prior_lever.py SUITE_DIR OUT_DIR [--only occ10,occ13] [--counts 0,1,3,10,30] [--seed 0]
+    python3 scripts/occlusion_prior_lever.py SUITE_DIR OUT_DIR [--only occ10,occ13] [--counts 0,1,3,10,30] [--seed 0] [--methods reference,exact,cc]
 """
 import argparse
 import json
@@ -44,7 +44,9 @@ def main():
     ap.add_argument("--only", default="")
     ap.add_argument("--counts", default="0,1,3,10,30")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--methods", default="reference,exact,cc", help="settings to run, of reference, exact, cc")
     a = ap.parse_args()
+    settings = [st for st in SETTINGS if st[0] in a.methods.split(",")]
     counts = [int(c) for c in a.counts.split(",")]
     only = [s for s in a.only.split(",") if s]
     scenes = sorted(
@@ -53,8 +55,8 @@ def main():
         if os.path.exists(os.path.join(a.suite, d, "parts.png"))
         and (not only or any(d.startswith(o) for o in only))
     )
-    print("| scene | prior px per part | " + " | ".join(f"{n} MADE mm" for n, _ in SETTINGS) + " |")
-    print("|---|---|" + "---|" * len(SETTINGS))
+    print("| scene | prior px per part | " + " | ".join(f"{n} MADE mm" for n, _ in settings) + " |")
+    print("|---|---|" + "---|" * len(settings))
     for s in scenes:
         d = os.path.join(a.suite, s)
         gt = np.load(os.path.join(d, "depth_gt.npy")).astype(np.float64)
@@ -74,7 +76,7 @@ def main():
             prior_path = os.path.join(a.out, s, f"prior_{n}.npy")
             np.save(prior_path, prior)
             cells = []
-            for name, extra in SETTINGS:
+            for name, extra in settings:
                 out = os.path.join(a.out, s, f"{name}_{n}")
                 cmd = [a.bini, "integrate", os.path.join(d, "normal_map.png"),
                        "--mask", os.path.join(d, "mask.png"), "-K", os.path.join(d, "K.txt"),

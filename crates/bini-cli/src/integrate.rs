@@ -433,7 +433,7 @@ impl IntegrateArgs {
                     "{} piece(s) of {pixels} pixels ({:.1} % of the domain; pieces.png labels {}{more}) \
                      meet the rest only at depth jumps or at edges that do not fit: their depths \
                      relative to {reference} are not fixed by the normals; one --depth-prior \
-                     pixel in each (report.json cc.pieces.unknown[].sample) fixes it",
+                     pixel in each (report.json cc.pieces.unknown[].sample) places it",
                     unknown.len(),
                     100.0 * pixels as f64 / result.info.pixels.max(1) as f64,
                     labels.join(", "),

@@ -68,6 +68,7 @@ pub fn build(
             "suspect_edges": info.suspect_edges,
             "refine_cg_iterations": info.refine_cg_iterations,
             "piece_moves": info.piece_moves,
+            "prior_piece_moves": info.prior_piece_moves,
         });
         if let Some(pieces) = &out.pieces {
             report["cc"]["pieces"] = pieces_json(pieces);
@@ -98,7 +99,7 @@ fn pieces_json(pieces: &relief_bini::Pieces) -> Value {
         .iter()
         .enumerate()
         .filter(|(_, p)| p.known)
-        .map(|(i, p)| json!({ "label": i + 1, "pixels": p.pixels, "prior_pixels": p.prior_pixels }))
+        .map(|(i, p)| json!({ "label": i + 1, "pixels": p.pixels, "prior_pixels": p.prior_pixels, "sample": [p.sample.0, p.sample.1] }))
         .collect();
     json!({
         "count": pieces.pieces.len(),

@@ -127,6 +127,9 @@ pub struct BiniInfo {
     /// Continuous-components integration: piece pairs whose relative offset
     /// the piece consensus moved.
     pub piece_moves: usize,
+    /// Continuous-components integration with a depth prior: pieces moved
+    /// as a whole to their prior pixels' depth (the `anchors` module).
+    pub prior_piece_moves: usize,
 }
 
 impl BiniInfo {

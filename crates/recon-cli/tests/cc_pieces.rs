@@ -25,18 +25,32 @@ fn made(depth: &DepthMap, gt: &DepthMap) -> f64 {
     relief_metrics::bini_made(depth, gt).expect("compared pixels")
 }
 
-#[test]
-fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
+/// A suite scene rendered in-process at full size and read back through the
+/// suite's 16-bit normal PNG (as `bini compare` reads it): the scene, its
+/// composition, the render (truth) and the normals as read.
+struct Rendered {
+    scene: relief_synth::OcclusionScene,
+    composed: relief_synth::ComposedScene,
+    r: relief_synth::MeshRender,
+    normals: relief_geom::NormalMap,
+    k: relief_geom::Intrinsics,
+}
+
+fn render(name: &str) -> Rendered {
     let scene = occlusion_suite()
         .into_iter()
-        .find(|s| s.name == "occ10_bunny_on_box")
-        .expect("occ10 in the suite");
-    let bunny = relief_io::read_obj(&shared("data/stanford-bunny/stanford-bunny.obj")).unwrap();
+        .find(|s| s.name == name)
+        .expect("the scene is in the suite");
     let meshes: Vec<_> = scene
         .parts
         .iter()
         .map(|p| match p.shape {
-            PartShape::Bunny => bunny.clone(),
+            PartShape::Bunny => {
+                relief_io::read_obj(&shared("data/stanford-bunny/stanford-bunny.obj")).unwrap()
+            }
+            PartShape::Spot => {
+                relief_io::read_obj(&shared("data/keenan-spot/spot_triangulated.obj")).unwrap()
+            }
             s => s.primitive_mesh().expect("a primitive part"),
         })
         .collect();
@@ -44,13 +58,24 @@ fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
     let composed = compose_scene(&scene.parts, &refs, &scene.view());
     let (k, w, h) = diligent_camera_downscaled(1);
     let r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
-    // Through the suite's 16-bit PNG, as `bini compare` reads it.
-    let tmp = Scratch::new("cc_pieces");
+    let tmp = Scratch::new(name);
     let png = tmp.0.join("normal_map.png");
     relief_io::write_normal_map_png16(&png, &r.normals, &r.mask).unwrap();
     let normals = relief_io::read_normal_map(&png, NormalFrame::OpenGl, [false; 3])
         .unwrap()
         .normals;
+    Rendered {
+        scene,
+        composed,
+        r,
+        normals,
+        k,
+    }
+}
+
+#[test]
+fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
+    let Rendered { r, normals, k, .. } = render("occ10_bunny_on_box");
     let projection = Projection::Perspective(k);
     let cc = |params: &CcParams| {
         let out = integrate_cc(&normals, &r.mask, &projection, params, &mut |_| {}).unwrap();
@@ -93,29 +118,14 @@ fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
 /// flagged: the test is one-sided (docs/validation.md).
 #[test]
 fn spots_head_is_a_piece_of_unknown_depth() {
-    let scene = occlusion_suite()
-        .into_iter()
-        .find(|s| s.name == "occ13_spot_sphere_on_box")
-        .expect("occ13 in the suite");
-    let spot = relief_io::read_obj(&shared("data/keenan-spot/spot_triangulated.obj")).unwrap();
-    let meshes: Vec<_> = scene
-        .parts
-        .iter()
-        .map(|p| match p.shape {
-            PartShape::Spot => spot.clone(),
-            s => s.primitive_mesh().expect("a primitive part"),
-        })
-        .collect();
-    let refs: Vec<_> = meshes.iter().collect();
-    let composed = compose_scene(&scene.parts, &refs, &scene.view());
-    let (k, w, h) = diligent_camera_downscaled(1);
-    let r = rasterize(&composed.mesh, &Pose::IDENTITY, &k, w, h, Shading::Smooth);
-    let tmp = Scratch::new("cc_unknown_pieces");
-    let png = tmp.0.join("normal_map.png");
-    relief_io::write_normal_map_png16(&png, &r.normals, &r.mask).unwrap();
-    let normals = relief_io::read_normal_map(&png, NormalFrame::OpenGl, [false; 3])
-        .unwrap()
-        .normals;
+    let Rendered {
+        scene,
+        composed,
+        r,
+        normals,
+        k,
+    } = render("occ13_spot_sphere_on_box");
+    let (w, h) = r.depth.size();
     let projection = Projection::Perspective(k);
     let out = integrate_cc(
         &normals,
@@ -194,5 +204,42 @@ fn spots_head_is_a_piece_of_unknown_depth() {
         pieces.label.get(s.0, s.1),
         Some(l),
         "the sample lies in its piece"
+    );
+
+    // The lever: the true depth at the head's sample and at piece 1's.
+    // cc moves each piece that holds prior pixels as a whole, the others
+    // with the largest (measured: 0.308 mm, against 1.84 without and BiNI's
+    // 2.24; 1.51 when only the scale IRLS saw the prior). Bound: a quarter
+    // of BiNI's MADE.
+    let mut prior = relief_geom::Grid::filled(w, h, f64::NAN);
+    for (c, row) in [head.sample, pieces.pieces[0].sample] {
+        let v = r.depth.get(c, row).expect("inside the image");
+        prior.as_mut_slice()[row * w + c] = v;
+    }
+    let params = CcParams {
+        prior: Some(relief_bini::DepthPrior {
+            depth: prior,
+            weight: relief_bini::DEFAULT_CC_PRIOR_WEIGHT,
+        }),
+        ..CcParams::default()
+    };
+    let anchored = integrate_cc(&normals, &r.mask, &projection, &params, &mut |_| {}).unwrap();
+    let m = made(&anchored.depth, &r.depth);
+    println!(
+        "occ13 with two prior pixels: MADE {m:.3} mm, {} pieces moved to the prior",
+        anchored.info.prior_piece_moves
+    );
+    assert!(
+        anchored.info.prior_piece_moves >= 1,
+        "no piece moved to the prior"
+    );
+    assert!(m < 0.56, "MADE {m:.3} mm with the head anchored");
+    let still = anchored.pieces.as_ref().unwrap();
+    assert!(
+        still
+            .pieces
+            .iter()
+            .any(|p| p.known && p.prior_pixels > 0 && p.pixels >= 5000),
+        "no big piece holds a prior pixel"
     );
 }

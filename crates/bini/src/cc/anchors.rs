@@ -21,7 +21,7 @@
 //! a piece called known may not be.
 
 use rayon::prelude::*;
-use relief_geom::{normalize3, NormalMap, UnionFind};
+use relief_geom::UnionFind;
 
 use super::edges::Edges;
 use super::pieces;
@@ -45,15 +45,10 @@ pub(super) const NORMAL_ERROR_DEG: f64 = 1.0;
 /// `(l / f) d theta / cos^2 theta`: near a silhouette (cos theta -> 0) any
 /// offset fits within a degree, so such edges say nothing about how two
 /// parts meet. (`focal_px`: the focal length in pixels, cos theta taken as
-/// the smaller |n_z| of the two normals.)
-pub(super) fn informative_edges(
-    edges: &Edges,
-    pixels: &[u32],
-    normals: &NormalMap,
-    focal_px: f64,
-) -> Vec<bool> {
+/// the smaller |n_z| of the two unit normals `units`, per unknown.)
+pub(super) fn informative_edges(edges: &Edges, units: &[[f64; 3]], focal_px: f64) -> Vec<bool> {
     let delta = NORMAL_ERROR_DEG.to_radians();
-    let nz = |i: u32| normalize3(normals.as_slice()[pixels[i as usize] as usize])[2].abs();
+    let nz = |i: u32| units[i as usize][2].abs();
     (0..edges.len())
         .into_par_iter()
         .with_min_len(super::PAR_MIN)
@@ -66,6 +61,69 @@ pub(super) fn informative_edges(
         .collect()
 }
 
+/// With a depth prior: moves each group that holds prior pixels, rigidly
+/// in log depth, by the median of its prior residuals where that exceeds
+/// [`LINK_FIT`] (the group's shape is what its fitting edges say; one
+/// prior pixel then places a whole piece that the scale IRLS left hanging
+/// on its jump edges). `prior_log`: per unknown the prior's log depth or
+/// NaN. Groups without prior pixels move with the largest group that has
+/// some. Returns the groups with prior pixels moved.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn move_to_prior(
+    edges: &Edges,
+    comp0: &[u32],
+    n0: usize,
+    gentle: &[bool],
+    u: &mut [f64],
+    informative: &[bool],
+    prior_log: &[f64],
+    pixels: &[u32],
+    width: usize,
+) -> usize {
+    let has_prior = |i: usize| prior_log[i].is_finite();
+    let (label, groups) = groups(
+        edges,
+        comp0,
+        n0,
+        gentle,
+        u,
+        informative,
+        &has_prior,
+        pixels,
+        width,
+    );
+    let mut resid: Vec<Vec<f64>> = vec![Vec::new(); groups.len()];
+    for (i, &l) in label.iter().enumerate() {
+        if has_prior(i) {
+            resid[l as usize].push(prior_log[i] - u[i]);
+        }
+    }
+    let mut shift: Vec<Option<f64>> = resid
+        .into_iter()
+        .map(|mut v| {
+            if v.is_empty() {
+                return None;
+            }
+            v.sort_unstable_by(f64::total_cmp);
+            let m = 0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]);
+            Some(if m.abs() > LINK_FIT { m } else { 0.0 })
+        })
+        .collect();
+    // Groups without prior pixels keep their place relative to the largest
+    // group with some (groups are sorted by size).
+    let follow = shift.iter().flatten().next().copied().unwrap_or(0.0);
+    for s in shift.iter_mut() {
+        s.get_or_insert(follow);
+    }
+    let shift: Vec<f64> = shift.into_iter().map(|s| s.unwrap_or(follow)).collect();
+    for (ui, &l) in u.iter_mut().zip(&label) {
+        *ui += shift[l as usize];
+    }
+    (0..groups.len())
+        .filter(|&g| groups[g].prior_pixels > 0 && shift[g] != 0.0)
+        .count()
+}
+
 /// One group of linked regions.
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Group {
@@ -75,13 +133,16 @@ pub(super) struct Group {
     pub prior_pixels: usize,
     /// Its depth is fixed: the reference group, or one with prior pixels.
     pub known: bool,
-    /// The unknown nearest to the group's centroid (on the grid).
+    /// In the group's largest initial component, the unknown nearest to
+    /// that component's centroid (on the grid).
     pub sample: u32,
 }
 
 /// Per unknown its group (groups sorted by size, largest first), and the
-/// groups. `comp0`: the `n0` initial components; `u`: the final log depth;
-/// `gentle`: [`pieces::gentle_edges`]; `has_prior`: per unknown, whether
+/// groups. `comp0`: the `n0` initial components; `gentle`:
+/// [`pieces::gentle_edges`] (the regions grow from `u`'s residuals as in
+/// the piece consensus); `u`: the log depth; `informative`:
+/// [`informative_edges`]; `has_prior`: per unknown, whether
 /// the prior holds a value there; `pixels`, `width`: the grid index of
 /// each unknown and the grid width (for the samples).
 #[allow(clippy::too_many_arguments)]
@@ -89,17 +150,18 @@ pub(super) fn groups(
     edges: &Edges,
     comp0: &[u32],
     n0: usize,
-    u: &[f64],
     gentle: &[bool],
+    u: &[f64],
     informative: &[bool],
     has_prior: &dyn Fn(usize) -> bool,
     pixels: &[u32],
     width: usize,
 ) -> (Vec<u32>, Vec<Group>) {
     let resid = pieces::residuals(edges, u);
-    let (region, n_region, crossing) = pieces::regions(edges, comp0, n0, &resid, FIT, gentle);
+    let regions = pieces::regions(edges, comp0, n0, &resid, FIT, gentle);
+    let (region, n_region) = (&regions.region, regions.count);
     let mut uf = UnionFind::new(n_region);
-    let mut crossing = crossing;
+    let mut crossing = regions.crossing;
     loop {
         let keyed = pieces::group(
             edges,
@@ -127,15 +189,19 @@ pub(super) fn groups(
     }
     let (of_region, n_group) = uf.labels();
     let group_of = |i: usize| of_region[region[comp0[i] as usize] as usize] as usize;
-    // Sizes, prior pixels and centroids per group.
-    let mut acc = vec![(0usize, 0usize, 0f64, 0f64); n_group];
+    // Sizes and prior pixels per group; sizes and centroids per initial
+    // component.
+    let mut acc = vec![(0usize, 0usize); n_group];
+    let mut comp_acc = vec![(0usize, 0f64, 0f64); n0];
     for i in 0..u.len() {
         let g = &mut acc[group_of(i)];
-        let p = pixels[i] as usize;
         g.0 += 1;
         g.1 += usize::from(has_prior(i));
-        g.2 += (p % width) as f64;
-        g.3 += (p / width) as f64;
+        let c = &mut comp_acc[comp0[i] as usize];
+        let p = pixels[i] as usize;
+        c.0 += 1;
+        c.1 += (p % width) as f64;
+        c.2 += (p / width) as f64;
     }
     let mut order: Vec<usize> = (0..n_group).collect();
     order.sort_by(|&a, &b| acc[b].0.cmp(&acc[a].0).then(a.cmp(&b)));
@@ -155,11 +221,25 @@ pub(super) fn groups(
         })
         .collect();
     let label: Vec<u32> = (0..u.len()).map(|i| rank[group_of(i)]).collect();
-    // The sample: the member nearest to the centroid.
+    // The sample: in the group's largest initial component, the member
+    // nearest to that component's centroid (a prior pixel there moves a
+    // big component, which its fitting edges keep with its group; a small
+    // one at the sample could be pulled away from it).
+    let mut big = vec![u32::MAX; n_group];
+    for i in 0..u.len() {
+        let (l, c) = (label[i] as usize, comp0[i]);
+        if big[l] == u32::MAX || comp_acc[c as usize].0 > comp_acc[big[l] as usize].0 {
+            big[l] = c;
+        }
+    }
     let mut best = vec![f64::INFINITY; n_group];
     for (i, &l) in label.iter().enumerate() {
-        let g = order[l as usize];
-        let (cx, cy) = (acc[g].2 / acc[g].0 as f64, acc[g].3 / acc[g].0 as f64);
+        let c = comp0[i];
+        if c != big[l as usize] {
+            continue;
+        }
+        let (n, sx, sy) = comp_acc[c as usize];
+        let (cx, cy) = (sx / n as f64, sy / n as f64);
         let p = pixels[i] as usize;
         let d = ((p % width) as f64 - cx).powi(2) + ((p / width) as f64 - cy).powi(2);
         if d < best[l as usize] {
@@ -179,9 +259,10 @@ mod tests {
 
     /// A 48 x 24 roof of two planes through one 3D line (the crease down
     /// column 23.5), the right plane pushed back by `jump` (a factor on its
-    /// depth: 1 = touching), each pixel with its plane's normal. Returns the
-    /// groups of the true log depth.
-    fn roof_groups(jump: f64) -> (Vec<u32>, Vec<Group>) {
+    /// depth: 1 = touching), each pixel with its plane's normal: the graph,
+    /// the pixels, the true log depth and whether each unknown lies on the
+    /// right plane.
+    fn roof(jump: f64) -> (Edges, Vec<u32>, Vec<f64>, Vec<bool>) {
         let (w, h) = (48, 24);
         let k = Intrinsics {
             fx: 600.0,
@@ -213,20 +294,71 @@ mod tests {
                 }
             })
             .collect();
+        let side = pixels.iter().map(|&g| right(g as usize)).collect();
+        (edges, pixels, u, side)
+    }
+
+    /// The groups of `roof(jump)`'s true log depth.
+    fn roof_groups(jump: f64) -> (Vec<u32>, Vec<Group>) {
+        let (edges, pixels, u, _) = roof(jump);
         let (comp0, n0) = initial_components(&edges, u.len());
         assert_eq!(n0, 2, "one component per plane");
-        let informative = vec![true; edges.len()];
-        groups(
-            &edges,
-            &comp0,
-            n0,
-            &u,
-            &informative,
-            &informative,
-            &|_| false,
-            &pixels,
-            w,
-        )
+        let all = vec![true; edges.len()];
+        groups(&edges, &comp0, n0, &all, &u, &all, &|_| false, &pixels, 48)
+    }
+
+    /// The roof with its right plane 5e-3 too far, after `move_to_prior`
+    /// with the true log depth at the first pixel of each side in `sides`:
+    /// (error of the left plane, of the right), each the same at every pixel.
+    fn moved_to_prior(sides: &[bool]) -> (f64, f64) {
+        let (edges, pixels, truth, right) = roof(1.0);
+        let (comp0, n0) = initial_components(&edges, truth.len());
+        let mut u: Vec<f64> = truth
+            .iter()
+            .zip(&right)
+            .map(|(t, &r)| t + if r { 5e-3 } else { 0.0 })
+            .collect();
+        let mut prior = vec![f64::NAN; u.len()];
+        for &side in sides {
+            let i = right.iter().position(|&r| r == side).unwrap();
+            prior[i] = truth[i];
+        }
+        let all = vec![true; edges.len()];
+        let moved = move_to_prior(&edges, &comp0, n0, &all, &mut u, &all, &prior, &pixels, 48);
+        assert_eq!(moved, 1, "the right plane moves, the left one fits");
+        let err: Vec<(f64, bool)> = u
+            .iter()
+            .zip(&truth)
+            .map(|(a, b)| a - b)
+            .zip(right)
+            .collect();
+        let first = |side: bool| err.iter().find(|e| e.1 == side).unwrap().0;
+        let (l, r) = (first(false), first(true));
+        assert!(
+            err.iter()
+                .all(|&(e, side)| (e - if side { r } else { l }).abs() < 1e-12),
+            "pieces move rigidly"
+        );
+        (l, r)
+    }
+
+    #[test]
+    fn one_prior_pixel_places_a_whole_piece() {
+        // A prior pixel on each plane: both exact.
+        let (l, r) = moved_to_prior(&[false, true]);
+        assert!(
+            l.abs() < 1e-12 && r.abs() < 1e-12,
+            "errors {l:.2e}, {r:.2e}"
+        );
+        // Only on the right plane: it is exact, and the left one keeps its
+        // place relative to it (its depth is unknown).
+        let (l, r) = moved_to_prior(&[true]);
+        assert!(r.abs() < 1e-12, "right plane error {r:.2e}");
+        assert!(
+            (l - r + 5e-3).abs() < 1e-12,
+            "relative offset {:.2e}",
+            l - r
+        );
     }
 
     #[test]
@@ -284,7 +416,8 @@ mod tests {
                 .collect(),
         )
         .unwrap();
-        let inf = informative_edges(&edges, &pixels, &normals, 600.0);
+        let units = super::pieces::unit_normals(&pixels, &normals);
+        let inf = informative_edges(&edges, &units, 600.0);
         for e in 0..edges.len() {
             let grazing = edges.b[e] >= 2;
             assert_eq!(inf[e], !grazing, "edge {e}");

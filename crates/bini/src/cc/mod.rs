@@ -27,12 +27,16 @@
 //!    merge along the picks (Boruvka: the count at least halves). It ends when
 //!    no edge crosses between components.
 //! 6. **Piece consensus** (relief's addition, issue 18; the `pieces` module).
-//!    Without a depth prior, the finished log depth splits into pieces whose
-//!    inside edges fit within [`CcParams::piece_fit`]; where two big pieces'
-//!    crossing edges agree on another relative offset far more than on the
-//!    current one (touching parts that also meet at occlusion jumps, whose
-//!    merge froze an offset that hung on rounding), the pieces move to it.
-//!    `piece_fit = 0` turns it off.
+//!    The finished log depth splits into pieces whose inside edges fit
+//!    within [`CcParams::piece_fit`]; where two big pieces' crossing edges
+//!    agree on another relative offset far more than on the current one
+//!    (touching parts that also meet at occlusion jumps, whose merge froze
+//!    an offset that hung on rounding), the pieces move to it; two pieces
+//!    that both hold depth-prior pixels never move against each other.
+//!    `piece_fit = 0` turns it off. With a depth prior, each group of
+//!    linked pieces that holds prior pixels then moves as a whole to their
+//!    median depth, and the groups without any follow the largest that has
+//!    some (`anchors::move_to_prior`): one prior pixel places a whole piece.
 //! 7. **Refinement** (relief's addition, not in the paper). A few
 //!    multigrid-CG steps of one weighted least-squares solve over every pixel
 //!    and edge, the non-continuous edges weighted by the squared outlier
@@ -123,11 +127,11 @@ pub struct CcParams {
     /// `3 consensus_width` from the consensus are reweighted (0.2).
     pub consensus_contested: f64,
     /// Fit tolerance (log depth) of the piece consensus (relief's addition,
-    /// issue 18; 0: off; 1e-4), once the scale IRLS is done and without a
-    /// depth prior: the log depth splits into pieces whose inside edges fit
-    /// within it, and where two big pieces' edges agree on another offset
-    /// far more than on the current one, the pieces move to it
-    /// (`pieces::piece_consensus`).
+    /// issue 18; 0: off; 1e-4), once the scale IRLS is done: the log depth
+    /// splits into pieces whose inside edges fit within it, and where two
+    /// big pieces' edges agree on another offset far more than on the
+    /// current one, the pieces move to it, unless both hold depth-prior
+    /// pixels (`pieces::piece_consensus`).
     pub piece_fit: f64,
 }
 
@@ -329,10 +333,33 @@ fn integrate_on_pool(
     // Converged: every component merged into one per connected part.
     info.converged = irls.cross.is_empty() && info.cg_capped == 0;
     let mut u = irls.log_depth();
-    let gentle = pieces::gentle_edges(&px.edges, &px.pixels, normals);
-    if params.piece_fit > 0.0 && px.prior.is_none() {
+    let units = pieces::unit_normals(&px.pixels, normals);
+    let gentle = pieces::gentle_edges(&px.edges, &units);
+    let informative = anchors::informative_edges(&px.edges, &units, 0.5 * (k.fx + k.fy));
+    let region_fit = if params.piece_fit > 0.0 {
+        params.piece_fit
+    } else {
+        anchors::FIT
+    };
+    let resid = pieces::residuals(&px.edges, &u);
+    let regions = pieces::regions(&px.edges, &comp0, n_comp, &resid, region_fit, &gentle);
+    let has_prior = |i: usize| px.prior.as_ref().is_some_and(|(pv, _)| pv[i].is_finite());
+    if params.piece_fit > 0.0 {
         info.piece_moves =
-            pieces::piece_consensus(&px.edges, &comp0, n_comp, &mut u, params.piece_fit, &gentle);
+            pieces::piece_consensus(&px.edges, &comp0, &regions, &resid, &mut u, &has_prior);
+    }
+    if let Some((prior_log, _)) = px.prior.as_ref() {
+        info.prior_piece_moves = anchors::move_to_prior(
+            &px.edges,
+            &comp0,
+            n_comp,
+            &gentle,
+            &mut u,
+            &informative,
+            prior_log,
+            &px.pixels,
+            px.w,
+        );
     }
     let t_refine = Instant::now();
     info.refine_cg_iterations = refine::refine(
@@ -345,9 +372,7 @@ fn integrate_on_pool(
     timings.solve += t_refine.elapsed().as_secs_f64();
     let gauged = gauge(&px, &irls, &u);
     let (depth, weights_vertical, weights_horizontal) = px.maps(&u, &gauged, params.k);
-    let informative =
-        anchors::informative_edges(&px.edges, &px.pixels, normals, 0.5 * (k.fx + k.fy));
-    let pieces = px.pieces(&comp0, n_comp, &u, &gentle, &informative);
+    let pieces = px.pieces(&comp0, n_comp, &gentle, &u, &informative);
     timings.total = t_start.elapsed().as_secs_f64();
     info.seconds = timings;
     Ok(BiniOutput {
@@ -453,8 +478,8 @@ impl Pixels {
         &self,
         comp0: &[u32],
         n0: usize,
-        u: &[f64],
         gentle: &[bool],
+        u: &[f64],
         informative: &[bool],
     ) -> Pieces {
         let has_prior = |i: usize| self.prior.as_ref().is_some_and(|(pv, _)| pv[i].is_finite());
@@ -462,8 +487,8 @@ impl Pixels {
             &self.edges,
             comp0,
             n0,
-            u,
             gentle,
+            u,
             informative,
             &has_prior,
             &self.pixels,

@@ -15,7 +15,10 @@
 //! [`WINDOW`] of residuals is a guess of its offset error; where that window
 //! holds [`DOMINANCE`] times the edges that fit now, the pair moves by it,
 //! along a maximum spanning forest of the pairs (strongest first), each tree
-//! rooted at its largest piece.
+//! rooted at its largest piece. With a depth prior, two pieces that both
+//! hold prior pixels are never moved against each other, and trees are
+//! rooted at prior-holding pieces first (the prior then places them:
+//! `anchors::move_to_prior`).
 //!
 //! On real DiLiGenT normals the step moves one object (pot1: 0.439 -> 0.395
 //! mm MADE) and leaves seven bit for bit; on the occlusion suite it takes the
@@ -41,15 +44,23 @@ pub(super) const DOMINANCE: f64 = 2.0;
 /// Regions join across edges whose normals differ by at most this (degrees).
 pub(super) const JOIN_ANGLE_DEG: f64 = 45.0;
 
-/// Per edge: are its two normals within [`JOIN_ANGLE_DEG`]? (`pixels`: the
-/// grid index of each unknown.)
-pub(super) fn gentle_edges(edges: &Edges, pixels: &[u32], normals: &NormalMap) -> Vec<bool> {
+/// Per edge: are its two normals within [`JOIN_ANGLE_DEG`]? (`units`:
+/// [`unit_normals`].)
+pub(super) fn gentle_edges(edges: &Edges, units: &[[f64; 3]]) -> Vec<bool> {
     let cos_join = JOIN_ANGLE_DEG.to_radians().cos();
-    let unit = |i: u32| normalize3(normals.as_slice()[pixels[i as usize] as usize]);
     (0..edges.len())
         .into_par_iter()
         .with_min_len(super::PAR_MIN)
-        .map(|e| dot3(unit(edges.a[e]), unit(edges.b[e])) >= cos_join)
+        .map(|e| dot3(units[edges.a[e] as usize], units[edges.b[e] as usize]) >= cos_join)
+        .collect()
+}
+
+/// Each unknown's unit normal (`pixels`: the grid index of each unknown).
+pub(super) fn unit_normals(pixels: &[u32], normals: &NormalMap) -> Vec<[f64; 3]> {
+    pixels
+        .par_iter()
+        .with_min_len(super::PAR_MIN)
+        .map(|&g| normalize3(normals.as_slice()[g as usize]))
         .collect()
 }
 
@@ -89,10 +100,19 @@ pub(super) fn residuals(edges: &Edges, u: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// Regions of initial components ([`regions`]).
+pub(super) struct Regions {
+    /// The region of each initial component.
+    pub region: Vec<u32>,
+    /// How many.
+    pub count: usize,
+    /// The edges that cross between regions.
+    pub crossing: Vec<u32>,
+}
+
 /// The regions that grow from the `n0` initial components `comp0` across
 /// pairs where the [`SHARES`] of the crossing `gentle` edges fit within
-/// `fit` (`resid`: [`residuals`]): the region of each component, their
-/// count, and the edges that cross between regions.
+/// `fit` (`resid`: [`residuals`]).
 pub(super) fn regions(
     edges: &Edges,
     comp0: &[u32],
@@ -100,7 +120,7 @@ pub(super) fn regions(
     resid: &[f64],
     fit: f64,
     gentle: &[bool],
-) -> (Vec<u32>, usize, Vec<u32>) {
+) -> Regions {
     // Rounds at decreasing fitting shares, each repeated until nothing
     // joins, so that a small component at a silhouette joins its own
     // surface (where nearly all its edges fit) before a chance fit glues it
@@ -132,36 +152,46 @@ pub(super) fn regions(
             }
         }
     }
-    let (region, n_region) = uf.labels();
-    (region, n_region, crossing)
+    let (region, count) = uf.labels();
+    Regions {
+        region,
+        count,
+        crossing,
+    }
 }
 
 /// Moves `u` (log depth per unknown) by one offset per piece; `comp0` are
-/// the `n0` initial continuous components, `gentle` the edges regions may
-/// join across ([`gentle_edges`]). Returns the piece pairs moved.
+/// the initial continuous components, `regions` the [`regions`] of `u`'s
+/// residuals `resid`, `has_prior` says which unknowns hold depth-prior
+/// values. Returns the piece pairs moved.
 pub(super) fn piece_consensus(
     edges: &Edges,
     comp0: &[u32],
-    n0: usize,
+    regions: &Regions,
+    resid: &[f64],
     u: &mut [f64],
-    fit: f64,
-    gentle: &[bool],
+    has_prior: &dyn Fn(usize) -> bool,
 ) -> usize {
-    let resid = residuals(edges, u);
-    let (region, n_region, crossing) = regions(edges, comp0, n0, &resid, fit, gentle);
+    let (region, n_region, crossing) = (&regions.region, regions.count, &regions.crossing);
     let mut size = vec![0usize; n_region];
-    for &c in comp0 {
+    let mut anchored = vec![false; n_region];
+    for (i, &c) in comp0.iter().enumerate() {
         size[region[c as usize] as usize] += 1;
+        anchored[region[c as usize] as usize] |= has_prior(i);
     }
     // Big pairs: (target for s_lo - s_hi, weight, lo, hi).
-    let keyed = group(edges, comp0, &mut |c| region[c as usize], &crossing);
+    let keyed = group(edges, comp0, &mut |c| region[c as usize], crossing);
     let mut pairs: Vec<(f64, f64, u32, u32)> = Vec::new();
     let mut moved = 0;
     let mut v = Vec::new();
     for run in keyed.chunk_by(|x, y| x.0 == y.0) {
         let (lo, hi) = ((run[0].0 >> 32) as u32, run[0].0 as u32);
-        if run.len() < MIN_EDGES || size[lo as usize] < MIN_PIXELS || size[hi as usize] < MIN_PIXELS
+        if run.len() < MIN_EDGES
+            || size[lo as usize] < MIN_PIXELS
+            || size[hi as usize] < MIN_PIXELS
+            || (anchored[lo as usize] && anchored[hi as usize])
         {
+            // Too small, or both placed by the depth prior.
             continue;
         }
         // Residuals oriented lo -> hi, suspect edges left out.
@@ -213,7 +243,12 @@ pub(super) fn piece_consensus(
         }
     }
     let mut roots: Vec<usize> = (0..n_region).filter(|&r| !adj[r].is_empty()).collect();
-    roots.sort_by(|&x, &y| size[y].cmp(&size[x]).then(x.cmp(&y)));
+    // Pieces with prior pixels first: a tree takes its place from the prior.
+    roots.sort_by(|&x, &y| {
+        (anchored[y], size[y])
+            .cmp(&(anchored[x], size[x]))
+            .then(x.cmp(&y))
+    });
     let mut shift = vec![f64::NAN; n_region];
     for root in roots {
         if shift[root].is_finite() {
@@ -249,6 +284,13 @@ mod tests {
     use crate::cc::edges::test_graph;
     use crate::cc::initial_components;
     use relief_geom::{dot3, normalize3, Intrinsics};
+
+    /// The piece consensus at fit 1e-4, every edge gentle, no prior.
+    fn consensus(edges: &Edges, comp0: &[u32], n0: usize, u: &mut [f64]) -> usize {
+        let resid = residuals(edges, u);
+        let regs = regions(edges, comp0, n0, &resid, 1e-4, &vec![true; edges.len()]);
+        piece_consensus(edges, comp0, &regs, &resid, u, &|_| false)
+    }
 
     /// A 48 x 24 roof, principal point (cx, 11.5): two planes through one 3D line, the depth map their
     /// nearer depth (a crease down the image), with each pixel's normal of
@@ -297,10 +339,7 @@ mod tests {
             .zip(&right)
             .map(|(t, &r)| t + if r { 5e-3 } else { 0.0 })
             .collect();
-        assert_eq!(
-            piece_consensus(&edges, &comp0, n0, &mut u, 1e-4, &vec![true; edges.len()]),
-            1
-        );
+        assert_eq!(consensus(&edges, &comp0, n0, &mut u), 1);
         let off: Vec<(f64, bool)> = u
             .iter()
             .zip(&truth)
@@ -332,10 +371,7 @@ mod tests {
         let (edges, truth, _) = roof(23.5);
         let (comp0, n0) = initial_components(&edges, truth.len());
         let mut u = truth.clone();
-        assert_eq!(
-            piece_consensus(&edges, &comp0, n0, &mut u, 1e-4, &vec![true; edges.len()]),
-            0
-        );
+        assert_eq!(consensus(&edges, &comp0, n0, &mut u), 0);
         assert!(u
             .iter()
             .zip(&truth)
