@@ -253,54 +253,13 @@ pub(super) fn groups(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cc::edges::test_graph;
+    use crate::cc::edges::{test_graph, test_roof};
     use crate::cc::initial_components;
-    use relief_geom::{dot3, normalize3, Intrinsics};
+    use relief_geom::{normalize3, Intrinsics};
 
-    /// A 48 x 24 roof of two planes through one 3D line (the crease down
-    /// column 23.5), the right plane pushed back by `jump` (a factor on its
-    /// depth: 1 = touching), each pixel with its plane's normal: the graph,
-    /// the pixels, the true log depth and whether each unknown lies on the
-    /// right plane.
-    fn roof(jump: f64) -> (Edges, Vec<u32>, Vec<f64>, Vec<bool>) {
-        let (w, h) = (48, 24);
-        let k = Intrinsics {
-            fx: 600.0,
-            fy: 600.0,
-            cx: 23.5,
-            cy: 11.5,
-        };
-        let ray = |g: usize| {
-            [
-                ((g % w) as f64 - k.cx) / k.fx,
-                ((g / w) as f64 - k.cy) / k.fy,
-                1.0,
-            ]
-        };
-        let n1 = normalize3([0.3, 0.1, -1.0]);
-        let n2 = normalize3([-0.3, 0.1, -1.0]);
-        let p0 = [0.0, 0.0, 100.0];
-        let z = |n: [f64; 3], g: usize| dot3(n, p0) / dot3(n, ray(g));
-        let right = |g: usize| z(n2, g) < z(n1, g);
-        let (edges, pixels) = test_graph(w, h, &k, |_| false, |g| if right(g) { n2 } else { n1 });
-        let u: Vec<f64> = pixels
-            .iter()
-            .map(|&g| {
-                let g = g as usize;
-                if right(g) {
-                    (z(n2, g) * jump).ln()
-                } else {
-                    z(n1, g).ln()
-                }
-            })
-            .collect();
-        let side = pixels.iter().map(|&g| right(g as usize)).collect();
-        (edges, pixels, u, side)
-    }
-
-    /// The groups of `roof(jump)`'s true log depth.
+    /// The groups of `test_roof(23.5, jump)`'s true log depth.
     fn roof_groups(jump: f64) -> (Vec<u32>, Vec<Group>) {
-        let (edges, pixels, u, _) = roof(jump);
+        let (edges, pixels, u, _) = test_roof(23.5, jump);
         let (comp0, n0) = initial_components(&edges, u.len());
         assert_eq!(n0, 2, "one component per plane");
         let all = vec![true; edges.len()];
@@ -311,7 +270,7 @@ mod tests {
     /// with the true log depth at the first pixel of each side in `sides`:
     /// (error of the left plane, of the right), each the same at every pixel.
     fn moved_to_prior(sides: &[bool]) -> (f64, f64) {
-        let (edges, pixels, truth, right) = roof(1.0);
+        let (edges, pixels, truth, right) = test_roof(23.5, 1.0);
         let (comp0, n0) = initial_components(&edges, truth.len());
         let mut u: Vec<f64> = truth
             .iter()

@@ -288,6 +288,52 @@ pub(crate) struct PixelSystem {
     pub rhs: Vec<f64>,
 }
 
+/// A 48 x 24 roof for the tests of the piece steps: two planes through one
+/// 3D line, principal point (`cx`, 11.5), f = 600 px, mirror normals, so
+/// the crease runs down the column x = `cx` (23.5: on the midpoints
+/// between columns 23 and 24, where the tangent planes' ratio is exact);
+/// each pixel has the normal of the plane it shows, and the right plane's
+/// depth is multiplied by `jump` (1: the planes touch). Returns the graph,
+/// the grid index of each unknown, the true log depth and whether each
+/// unknown lies on the right plane.
+#[cfg(test)]
+pub(super) fn test_roof(cx: f64, jump: f64) -> (Edges, Vec<u32>, Vec<f64>, Vec<bool>) {
+    use relief_geom::{dot3, normalize3};
+    let (w, h) = (48, 24);
+    let k = Intrinsics {
+        fx: 600.0,
+        fy: 600.0,
+        cx,
+        cy: 11.5,
+    };
+    let ray = |g: usize| {
+        [
+            ((g % w) as f64 - k.cx) / k.fx,
+            ((g / w) as f64 - k.cy) / k.fy,
+            1.0,
+        ]
+    };
+    let n1 = normalize3([0.3, 0.1, -1.0]);
+    let n2 = normalize3([-0.3, 0.1, -1.0]);
+    let p0 = [0.0, 0.0, 100.0];
+    let z = |n: [f64; 3], g: usize| dot3(n, p0) / dot3(n, ray(g));
+    let right = |g: usize| z(n2, g) < z(n1, g);
+    let (edges, pixels) = test_graph(w, h, &k, |_| false, |g| if right(g) { n2 } else { n1 });
+    let u = pixels
+        .iter()
+        .map(|&g| {
+            let g = g as usize;
+            if right(g) {
+                (z(n2, g) * jump).ln()
+            } else {
+                z(n1, g).ln()
+            }
+        })
+        .collect();
+    let side = pixels.iter().map(|&g| right(g as usize)).collect();
+    (edges, pixels, u, side)
+}
+
 /// The graph of a small test grid: `w x h` pixels minus those `hole` drops,
 /// with `normal(g)` per grid index (normalised) and continuity cosine 0.999.
 /// Returns the graph and the grid index of each unknown.

@@ -281,9 +281,8 @@ pub(super) fn piece_consensus(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cc::edges::test_graph;
+    use crate::cc::edges::test_roof;
     use crate::cc::initial_components;
-    use relief_geom::{dot3, normalize3, Intrinsics};
 
     /// The piece consensus at fit 1e-4, every edge gentle, no prior.
     fn consensus(edges: &Edges, comp0: &[u32], n0: usize, u: &mut [f64]) -> usize {
@@ -292,46 +291,10 @@ mod tests {
         piece_consensus(edges, comp0, &regs, &resid, u, &|_| false)
     }
 
-    /// A 48 x 24 roof, principal point (cx, 11.5): two planes through one 3D line, the depth map their
-    /// nearer depth (a crease down the image), with each pixel's normal of
-    /// the plane it shows. Returns the graph, each unknown's true log depth
-    /// and whether it lies on the right plane.
-    fn roof(cx: f64) -> (Edges, Vec<f64>, Vec<bool>) {
-        let (w, h) = (48, 24);
-        let k = Intrinsics {
-            fx: 600.0,
-            fy: 600.0,
-            cx,
-            cy: 11.5,
-        };
-        let ray = |g: usize| {
-            [
-                ((g % w) as f64 - k.cx) / k.fx,
-                ((g / w) as f64 - k.cy) / k.fy,
-                1.0,
-            ]
-        };
-        // Mirror normals: the crease runs down the column x = cx (23.5: on
-        // the midpoints between columns 23 and 24, where the tangent planes'
-        // ratio is exact).
-        let n1 = normalize3([0.3, 0.1, -1.0]);
-        let n2 = normalize3([-0.3, 0.1, -1.0]);
-        let p0 = [0.0, 0.0, 100.0];
-        let z = |n: [f64; 3], g: usize| dot3(n, p0) / dot3(n, ray(g));
-        let right = |g: usize| z(n2, g) < z(n1, g);
-        let (edges, pixels) = test_graph(w, h, &k, |_| false, |g| if right(g) { n2 } else { n1 });
-        let u = pixels
-            .iter()
-            .map(|&g| z(n1, g as usize).min(z(n2, g as usize)).ln())
-            .collect();
-        let side = pixels.iter().map(|&g| right(g as usize)).collect();
-        (edges, u, side)
-    }
-
     /// The relative log offset of the right plane after the piece
     /// consensus, started 5e-3 (0.5 %) too far: no crease edge fits.
     fn moved_back(cx: f64) -> f64 {
-        let (edges, truth, right) = roof(cx);
+        let (edges, _, truth, right) = test_roof(cx, 1.0);
         let (comp0, n0) = initial_components(&edges, truth.len());
         assert_eq!(n0, 2, "one component per plane");
         let mut u: Vec<f64> = truth
@@ -368,7 +331,7 @@ mod tests {
 
     #[test]
     fn pieces_that_already_fit_are_left_bit_for_bit() {
-        let (edges, truth, _) = roof(23.5);
+        let (edges, _, truth, _) = test_roof(23.5, 1.0);
         let (comp0, n0) = initial_components(&edges, truth.len());
         let mut u = truth.clone();
         assert_eq!(consensus(&edges, &comp0, n0, &mut u), 0);
