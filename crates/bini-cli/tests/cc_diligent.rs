@@ -253,3 +253,77 @@ fn a_sparse_prior_draws_a_warning_for_bini_and_none_for_cc() {
         );
     }
 }
+
+/// Issue 18 on real normals: cc's map of pieces (`report.json` `cc.pieces`)
+/// calls no piece of seven DiLiGenT objects unknown, and on goblet, the
+/// one whose cc depth fails (9.4 mm MADE), the piece it names is the one
+/// that is wrong (measured: 7,827 pixels, 26 mm off after the median
+/// scale). The true depth at its sample pixel and at piece 1's brings
+/// goblet to 1.17 mm (bound 2: a fifth of the failure).
+#[test]
+fn the_map_names_goblets_wrong_piece_and_two_prior_pixels_place_it() {
+    let tmp = Scratch::new("cc_diligent_pieces");
+    let run = |name: &str, prior: Option<&std::path::Path>| {
+        let dir = shared(&format!("data/bini/Fig7_diligent/{name}"));
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "integrate".into(),
+            dir.join("normal_map.png").into(),
+            "--mask".into(),
+            dir.join("mask.png").into(),
+            "-K".into(),
+            dir.join("K.txt").into(),
+            "--gt-depth".into(),
+            dir.join("depth_gt.npz").into(),
+            "--method".into(),
+            "cc".into(),
+            "--json".into(),
+            "-q".into(),
+            "-o".into(),
+            tmp.join(&format!("{name}_{}", prior.is_some())).into(),
+        ];
+        if let Some(p) = prior {
+            args.push("--depth-prior".into());
+            args.push(p.into());
+        }
+        stdout_json(&bini_ok(args))
+    };
+    let mut goblet = None;
+    for (name, _) in PORT_MADE {
+        let report = run(name, None);
+        let unknown = report["cc"]["pieces"]["unknown"]
+            .as_array()
+            .expect("cc.pieces.unknown")
+            .clone();
+        println!("{name}: {} unknown pieces", unknown.len());
+        if name == "goblet" {
+            assert_eq!(unknown.len(), 1, "goblet: {unknown:?}");
+            goblet = Some(report);
+        } else {
+            assert!(unknown.is_empty(), "{name}: {unknown:?}");
+        }
+    }
+    let report = goblet.unwrap();
+    let pieces = &report["cc"]["pieces"];
+    let sample = |v: &serde_json::Value| {
+        (
+            v["sample"][0].as_u64().unwrap() as usize,
+            v["sample"][1].as_u64().unwrap() as usize,
+        )
+    };
+    let dir = shared("data/bini/Fig7_diligent/goblet");
+    let gt = read_depth(&dir.join("depth_gt.npz"));
+    let mut prior = relief_geom::Grid::filled(gt.width(), gt.height(), f64::NAN);
+    for (c, r) in [sample(&pieces["unknown"][0]), sample(&pieces["known"][0])] {
+        let i = r * gt.width() + c;
+        assert!(gt.as_slice()[i] > 0.0, "sample ({c}, {r}) has no GT depth");
+        prior.as_mut_slice()[i] = gt.as_slice()[i];
+    }
+    let path = tmp.join("two_pixels.npy");
+    relief_io::write_npy_f32(&path, &prior).unwrap();
+    let without = report["metrics"]["depth"]["made"].as_f64().unwrap();
+    let with = run("goblet", Some(&path))["metrics"]["depth"]["made"]
+        .as_f64()
+        .unwrap();
+    println!("goblet: MADE {without:.3} mm, {with:.3} with two prior pixels");
+    assert!(with < 2.0, "goblet with two prior pixels: {with:.3} mm");
+}

@@ -113,9 +113,10 @@ fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
 /// unknown, while the sphere and Spot's body, which touch the box, belong
 /// to the reference piece. Measured with this build: one unknown piece of
 /// 8,658 pixels, all Spot's, 18.2 mm off; the reference piece holds 89,281
-/// pixels, 14 of them more than 2 mm off. At three of five sub-pixel shifts
-/// (`PIECES=1 occ_subpixel`) the head is linked by chance fits and not
-/// flagged: the test is one-sided (docs/validation.md).
+/// pixels, 14 of them more than 2 mm off. With the 2-degree rule of
+/// informative edges the head is flagged at all five sub-pixel shifts
+/// (`PIECES=1 occ_subpixel`; with 1 degree at two), but at half size the
+/// map errs both ways (docs/validation.md).
 #[test]
 fn spots_head_is_a_piece_of_unknown_depth() {
     let Rendered {

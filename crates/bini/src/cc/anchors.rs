@@ -6,19 +6,21 @@
 //! regions as in the piece consensus ([`pieces::regions`], fit [`FIT`]);
 //! two regions (then two groups of them, to a fixpoint) are *linked* where
 //! at least [`LINK_MIN_EDGES`] of their crossing edges fit within
-//! [`LINK_FIT`], counting only edges whose prediction a degree of normal
+//! [`LINK_FIT`], counting only edges whose prediction two degrees of normal
 //! error cannot move out of that window ([`informative_edges`]: near a
 //! silhouette every offset fits). The largest group is the reference, and
 //! a group holding depth-prior pixels has its own depth; every other
 //! group's depth relative to them is unknown.
 //!
-//! The test is one-sided. Jump edges also fit where the solve put a part
-//! at one of its jump heights, and near-contact jumps hold as many fitting
-//! edges as real contacts do (docs/validation.md: on the occlusion suite
-//! no piece called unknown was within 2 mm of the truth, but three of the
-//! eight scenes of separate parts came out as one piece, and Spot's head
-//! in occ13 at three of five sub-pixel shifts): a piece called unknown is,
-//! a piece called known may not be.
+//! It is a guide, not a proof (docs/validation.md). Jump edges also fit
+//! where the solve put a part at one of its jump heights, and near-contact
+//! jumps can hold as many fitting edges as contacts: on the occlusion
+//! suite at full size three of the eight scenes of separate parts come out
+//! as one piece, while Spot's head in occ13 is called unknown at all five
+//! sub-pixel shifts and no touching contact is; two box faces of about 900
+//! pixels seen at grazing angles are called unknown though within 1.5 mm.
+//! At half size both errors grow (the bunny of occ10 6.6k pixels off but
+//! called known at two shifts, 2-6k pixels within 2 mm called unknown).
 
 use rayon::prelude::*;
 use relief_geom::UnionFind;
@@ -35,8 +37,12 @@ pub(super) const LINK_FIT: f64 = 3e-4;
 
 /// Normal error (degrees) that a link's edges must tolerate: an edge whose
 /// predicted log ratio would move by more than [`LINK_FIT`] under it does
-/// not count toward a link ([`informative_edges`]).
-pub(super) const NORMAL_ERROR_DEG: f64 = 1.0;
+/// not count toward a link ([`informative_edges`]). Measured on the
+/// occlusion suite (docs/validation.md): 1 degree let chance fits link
+/// Spot's head at three of five sub-pixel shifts and at two of five with 1
+/// degree of noise, 2 degrees at none; 3 degrees split more faces off at
+/// half size.
+pub(super) const NORMAL_ERROR_DEG: f64 = 2.0;
 
 /// Per edge: does its predicted log ratio move by less than [`LINK_FIT`]
 /// when its normals turn by [`NORMAL_ERROR_DEG`]? Across an edge of `l`
@@ -342,7 +348,7 @@ mod tests {
 
     #[test]
     fn grazing_edges_do_not_count_toward_a_link() {
-        // f = 600 px, a degree: an axis edge needs cos theta > 0.17.
+        // f = 600 px, two degrees: an axis edge needs cos theta > 0.44.
         let (edges, pixels) = test_graph(
             4,
             1,
