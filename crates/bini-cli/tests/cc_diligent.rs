@@ -68,6 +68,37 @@ const MEASURED_MADE: [(&str, f64); 8] = [
 ];
 const HEADROOM: f64 = 1.15;
 
+/// `bini integrate` of a DiLiGenT object folder with `method`, its GT depth
+/// scored, JSON on stdout, into `out`, with `prior` as `--depth-prior`.
+fn integrate_args(
+    dir: &std::path::Path,
+    method: &str,
+    out: &std::path::Path,
+    prior: Option<&std::path::Path>,
+) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> = vec![
+        "integrate".into(),
+        dir.join("normal_map.png").into(),
+        "--mask".into(),
+        dir.join("mask.png").into(),
+        "-K".into(),
+        dir.join("K.txt").into(),
+        "--gt-depth".into(),
+        dir.join("depth_gt.npz").into(),
+        "--method".into(),
+        method.into(),
+        "--json".into(),
+        "-q".into(),
+        "-o".into(),
+        out.into(),
+    ];
+    if let Some(p) = prior {
+        args.push("--depth-prior".into());
+        args.push(p.into());
+    }
+    args
+}
+
 #[test]
 fn diligent_made_against_the_port() {
     let tmp = Scratch::new("cc_diligent");
@@ -139,27 +170,9 @@ fn goblet_with_a_one_percent_prior_is_below_1_mm() {
     let prior_path = tmp.join("prior.npy");
     relief_io::write_npy_f32(&prior_path, &prior).unwrap();
     let made = |method: &str, with_prior: bool| {
-        let mut args: Vec<std::ffi::OsString> = vec![
-            "integrate".into(),
-            dir.join("normal_map.png").into(),
-            "--mask".into(),
-            dir.join("mask.png").into(),
-            "-K".into(),
-            dir.join("K.txt").into(),
-            "--gt-depth".into(),
-            dir.join("depth_gt.npz").into(),
-            "--method".into(),
-            method.into(),
-            "--json".into(),
-            "-q".into(),
-            "-o".into(),
-            tmp.join(&format!("{method}_{with_prior}")).into(),
-        ];
-        if with_prior {
-            args.push("--depth-prior".into());
-            args.push(prior_path.clone().into());
-        }
-        let report = stdout_json(&bini_ok(args));
+        let out = tmp.join(&format!("{method}_{with_prior}"));
+        let prior = with_prior.then_some(prior_path.as_path());
+        let report = stdout_json(&bini_ok(integrate_args(&dir, method, &out, prior)));
         report["metrics"]["depth"]["made"]
             .as_f64()
             .expect("MADE in the report")
@@ -265,27 +278,8 @@ fn the_map_names_goblets_wrong_piece_and_two_prior_pixels_place_it() {
     let tmp = Scratch::new("cc_diligent_pieces");
     let run = |name: &str, prior: Option<&std::path::Path>| {
         let dir = shared(&format!("data/bini/Fig7_diligent/{name}"));
-        let mut args: Vec<std::ffi::OsString> = vec![
-            "integrate".into(),
-            dir.join("normal_map.png").into(),
-            "--mask".into(),
-            dir.join("mask.png").into(),
-            "-K".into(),
-            dir.join("K.txt").into(),
-            "--gt-depth".into(),
-            dir.join("depth_gt.npz").into(),
-            "--method".into(),
-            "cc".into(),
-            "--json".into(),
-            "-q".into(),
-            "-o".into(),
-            tmp.join(&format!("{name}_{}", prior.is_some())).into(),
-        ];
-        if let Some(p) = prior {
-            args.push("--depth-prior".into());
-            args.push(p.into());
-        }
-        stdout_json(&bini_ok(args))
+        let out = tmp.join(&format!("{name}_{}", prior.is_some()));
+        stdout_json(&bini_ok(integrate_args(&dir, "cc", &out, prior)))
     };
     let mut goblet = None;
     for (name, _) in PORT_MADE {
