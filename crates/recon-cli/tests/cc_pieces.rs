@@ -244,3 +244,70 @@ fn spots_head_is_a_piece_of_unknown_depth() {
         "no big piece holds a prior pixel"
     );
 }
+
+/// occ07 (bunny, sphere, Spot, a back box: separate parts) with 30 true
+/// depth pixels per part, evenly spaced over each part's inner pixels (in
+/// row-major order, the first a fifth of the spacing in). Every piece that
+/// holds prior pixels ends at them: until 2026-12-25 the piece consensus
+/// could move one off its prior through a piece without. Measured (MADE mm,
+/// worst prior pixel's log-depth error): 1.83 and 1.8e-4; the old build
+/// 9.56 and 6.7e-2. (With the first pixel half the spacing in both builds
+/// pass: 2.67 mm, 1.9e-4. Pieces without prior pixels, such as the
+/// bunny's far ear, stay unknown and off.)
+#[test]
+fn pieces_that_hold_prior_pixels_end_at_them() {
+    let Rendered {
+        composed,
+        r,
+        normals,
+        k,
+        ..
+    } = render("occ07_four_parts");
+    let (w, h) = r.depth.size();
+    let parts = composed.part_map(&r.triangle);
+    let part = |c: isize, row: isize| -> Option<u32> {
+        if c < 0 || row < 0 || c >= w as isize || row >= h as isize {
+            return None;
+        }
+        parts.get(c as usize, row as usize).flatten()
+    };
+    let mut prior = relief_geom::Grid::filled(w, h, f64::NAN);
+    let mut picked = Vec::new();
+    for p in 0..4u32 {
+        // Pixels whose 8 neighbours show the same part.
+        let inner: Vec<usize> = (0..w * h)
+            .filter(|&i| {
+                let (c, row) = ((i % w) as isize, (i / w) as isize);
+                (-1..=1).all(|dr| (-1..=1).all(|dc| part(c + dc, row + dr) == Some(p)))
+            })
+            .collect();
+        assert!(inner.len() > 1000, "part {p}: {} inner pixels", inner.len());
+        for j in 0..30 {
+            let i = inner[j * inner.len() / 30 + inner.len() / 150];
+            prior.as_mut_slice()[i] = r.depth.as_slice()[i];
+            picked.push(i);
+        }
+    }
+    let params = CcParams {
+        prior: Some(relief_bini::DepthPrior {
+            depth: prior,
+            weight: relief_bini::DEFAULT_CC_PRIOR_WEIGHT,
+        }),
+        ..CcParams::default()
+    };
+    let projection = Projection::Perspective(k);
+    let out = integrate_cc(&normals, &r.mask, &projection, &params, &mut |_| {}).unwrap();
+    let (depth, gt) = (out.depth.as_slice(), r.depth.as_slice());
+    let worst = picked
+        .iter()
+        .map(|&i| (depth[i] / gt[i]).ln().abs())
+        .fold(0.0, f64::max);
+    let m = made(&out.depth, &r.depth);
+    println!("occ07 with 30 prior pixels per part: MADE {m:.3} mm, worst prior pixel off by {worst:.2e} in log depth");
+    // Measured 2.7e-4 (the prior pulls against the edges with weight 1):
+    // within cc's link window, 3e-4, and a margin.
+    assert!(
+        worst < 1e-3,
+        "a prior pixel is {worst:.2e} off in log depth"
+    );
+}

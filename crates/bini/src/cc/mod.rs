@@ -31,8 +31,9 @@
 //!    within [`CcParams::piece_fit`]; where two big pieces' crossing edges
 //!    agree on another relative offset far more than on the current one
 //!    (touching parts that also meet at occlusion jumps, whose merge froze
-//!    an offset that hung on rounding), the pieces move to it; two pieces
-//!    that both hold depth-prior pixels never move against each other.
+//!    an offset that hung on rounding), the pieces move to it; pieces that
+//!    hold depth-prior pixels never move (the others hang on them by their
+//!    strongest links).
 //!    `piece_fit = 0` turns it off. With a depth prior, each group of
 //!    linked pieces that holds prior pixels then moves as a whole to their
 //!    median depth, and the groups without any follow the largest that has
@@ -333,6 +334,7 @@ fn integrate_on_pool(
     // Converged: every component merged into one per connected part.
     info.converged = irls.cross.is_empty() && info.cg_capped == 0;
     let mut u = irls.log_depth();
+
     let units = pieces::unit_normals(&px.pixels, normals);
     let gentle = pieces::gentle_edges(&px.edges, &units);
     let informative = anchors::informative_edges(&px.edges, &units, 0.5 * (k.fx + k.fy));
@@ -345,8 +347,15 @@ fn integrate_on_pool(
     let regions = pieces::regions(&px.edges, &comp0, n_comp, &resid, region_fit, &gentle);
     let has_prior = |i: usize| px.prior.as_ref().is_some_and(|(pv, _)| pv[i].is_finite());
     if params.piece_fit > 0.0 {
-        info.piece_moves =
-            pieces::piece_consensus(&px.edges, &comp0, &regions, &resid, &mut u, &has_prior);
+        info.piece_moves = pieces::piece_consensus(
+            &px.edges,
+            &comp0,
+            &regions,
+            &resid,
+            &mut u,
+            &has_prior,
+            &informative,
+        );
     }
     if let Some((prior_log, _)) = px.prior.as_ref() {
         info.prior_piece_moves = anchors::move_to_prior(

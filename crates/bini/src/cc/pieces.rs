@@ -15,10 +15,15 @@
 //! [`WINDOW`] of residuals is a guess of its offset error; where that window
 //! holds [`DOMINANCE`] times the edges that fit now, the pair moves by it,
 //! along a maximum spanning forest of the pairs (strongest first), each tree
-//! rooted at its largest piece. With a depth prior, two pieces that both
-//! hold prior pixels are never moved against each other, and trees are
-//! rooted at prior-holding pieces first (the prior then places them:
-//! `anchors::move_to_prior`).
+//! rooted at its largest piece. With a depth prior, no piece that holds
+//! prior pixels moves (the prior places it: `anchors::move_to_prior`): they
+//! enter the forest as one tree, so each piece without prior pixels takes
+//! its offset from its strongest chain of links to any of them, a link's
+//! strength then counting only the informative edges at its offset
+//! (`anchors::informative_edges`). Before (2026-12-25) a tree could reach
+//! a second prior-holding piece through one without and move it off its
+//! prior by a chance window (occ07 with 30 prior pixels per part: 10.2 mm,
+//! now 4.0).
 //!
 //! On real DiLiGenT normals the step moves one object (pot1: 0.439 -> 0.395
 //! mm MADE) and leaves seven bit for bit; on the occlusion suite it takes the
@@ -163,7 +168,8 @@ pub(super) fn regions(
 /// Moves `u` (log depth per unknown) by one offset per piece; `comp0` are
 /// the initial continuous components, `regions` the [`regions`] of `u`'s
 /// residuals `resid`, `has_prior` says which unknowns hold depth-prior
-/// values. Returns the piece pairs moved.
+/// values (their pieces stay), `informative` which edges count toward a
+/// link's strength when some do. Returns the piece pairs moved.
 pub(super) fn piece_consensus(
     edges: &Edges,
     comp0: &[u32],
@@ -171,6 +177,7 @@ pub(super) fn piece_consensus(
     resid: &[f64],
     u: &mut [f64],
     has_prior: &dyn Fn(usize) -> bool,
+    informative: &[bool],
 ) -> usize {
     let (region, n_region, crossing) = (&regions.region, regions.count, &regions.crossing);
     let mut size = vec![0usize; n_region];
@@ -182,6 +189,7 @@ pub(super) fn piece_consensus(
     // Big pairs: (target for s_lo - s_hi, weight, lo, hi).
     let keyed = group(edges, comp0, &mut |c| region[c as usize], crossing);
     let mut pairs: Vec<(f64, f64, u32, u32)> = Vec::new();
+    let with_prior = anchored.iter().any(|&a| a);
     let mut moved = 0;
     let mut v = Vec::new();
     for run in keyed.chunk_by(|x, y| x.0 == y.0) {
@@ -194,21 +202,23 @@ pub(super) fn piece_consensus(
             // Too small, or both placed by the depth prior.
             continue;
         }
-        // Residuals oriented lo -> hi, suspect edges left out.
+        // Residuals oriented lo -> hi, suspect edges left out, each with
+        // whether it is informative.
         v.clear();
         v.extend(run.iter().filter_map(|&(_, e)| {
             let e = e as usize;
             let r = resid[e];
             let lo_first = region[comp0[edges.a[e] as usize] as usize] == lo;
-            r.is_finite().then_some(if lo_first { r } else { -r })
+            r.is_finite()
+                .then_some((if lo_first { r } else { -r }, informative[e]))
         }));
         if v.is_empty() {
             continue;
         }
-        v.sort_unstable_by(f64::total_cmp);
+        v.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
         let (mut best, mut first, mut start) = (0usize, 0usize, 0usize);
         for end in 0..v.len() {
-            while v[end] - v[start] > WINDOW {
+            while v[end].0 - v[start].0 > WINDOW {
                 start += 1;
             }
             if end + 1 - start > best {
@@ -216,15 +226,26 @@ pub(super) fn piece_consensus(
                 first = start;
             }
         }
-        let mode = 0.5 * (v[first + (best - 1) / 2] + v[first + best / 2]);
-        let now = v.iter().filter(|r| r.abs() < 0.5 * WINDOW).count();
+        let mode = 0.5 * (v[first + (best - 1) / 2].0 + v[first + best / 2].0);
+        let now = v.iter().filter(|r| r.0.abs() < 0.5 * WINDOW).count();
+        // A link's strength in the forest: its edges at the offset it keeps;
+        // with a prior only the informative ones (which prior-holding piece
+        // a piece hangs on should not be decided by chance fits near
+        // silhouettes).
+        let strength = |from: f64, to: f64| {
+            v.iter()
+                .filter(|r| (r.1 || !with_prior) && r.0 >= from && r.0 <= to)
+                .count() as f64
+        };
         if (best as f64) < DOMINANCE * now.max(1) as f64 {
             // The current offset holds about as many: it stays.
-            pairs.push((0.0, now as f64, lo, hi));
+            let w = strength(-0.5 * WINDOW, 0.5 * WINDOW);
+            pairs.push((0.0, w, lo, hi));
         } else {
             moved += 1;
             // Residuals become r + s_lo - s_hi: the mode goes to 0.
-            pairs.push((-mode, best as f64, lo, hi));
+            let w = strength(v[first].0, v[first + best - 1].0);
+            pairs.push((-mode, w, lo, hi));
         }
     }
     if moved == 0 {
@@ -236,6 +257,15 @@ pub(super) fn piece_consensus(
     pairs.sort_by(|x, y| y.1.total_cmp(&x.1).then((x.2, x.3).cmp(&(y.2, y.3))));
     let mut adj: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n_region];
     let mut forest = UnionFind::new(n_region);
+    // Pieces with prior pixels are one tree from the start: the prior places
+    // each of them, and a piece without takes its offset from its strongest
+    // link to any of them.
+    let anchored_ids: Vec<u32> = (0..n_region as u32)
+        .filter(|&r| anchored[r as usize])
+        .collect();
+    for w in anchored_ids.windows(2) {
+        forest.union(w[0], w[1]);
+    }
     for &(t, _, a, b) in &pairs {
         if forest.union(a, b) {
             adj[a as usize].push((b as usize, t));
@@ -249,18 +279,27 @@ pub(super) fn piece_consensus(
             .cmp(&(anchored[x], size[x]))
             .then(x.cmp(&y))
     });
-    let mut shift = vec![f64::NAN; n_region];
+    // Pieces with prior pixels stay where they are (the prior places each
+    // of them), also where a tree reaches one through pieces without.
+    let mut shift: Vec<f64> = (0..n_region)
+        .map(|r| if anchored[r] { 0.0 } else { f64::NAN })
+        .collect();
+    let mut seen = vec![false; n_region];
     for root in roots {
-        if shift[root].is_finite() {
+        if seen[root] {
             continue;
         }
+        seen[root] = true;
         shift[root] = 0.0;
         let mut stack = vec![root];
         while let Some(i) = stack.pop() {
             for &(j, t) in &adj[i] {
-                if !shift[j].is_finite() {
-                    // t is the target of s_i - s_j.
-                    shift[j] = shift[i] - t;
+                if !seen[j] {
+                    seen[j] = true;
+                    if !anchored[j] {
+                        // t is the target of s_i - s_j.
+                        shift[j] = shift[i] - t;
+                    }
                     stack.push(j);
                 }
             }
@@ -288,7 +327,15 @@ mod tests {
     fn consensus(edges: &Edges, comp0: &[u32], n0: usize, u: &mut [f64]) -> usize {
         let resid = residuals(edges, u);
         let regs = regions(edges, comp0, n0, &resid, 1e-4, &vec![true; edges.len()]);
-        piece_consensus(edges, comp0, &regs, &resid, u, &|_| false)
+        piece_consensus(
+            edges,
+            comp0,
+            &regs,
+            &resid,
+            u,
+            &|_| false,
+            &vec![true; edges.len()],
+        )
     }
 
     /// The relative log offset of the right plane after the piece
@@ -327,6 +374,90 @@ mod tests {
         // the suite's occ12): within the window, not back at 5e-3.
         let rel = moved_back(23.7);
         assert!(rel.abs() < WINDOW, "crease 0.2 px off: error {rel:.2e}");
+    }
+
+    /// Three planes side by side that meet at two creases (left `A`,
+    /// middle `X`, right `B`: 0, 1, 2 per unknown), each its own continuous
+    /// component, and the true log depth.
+    fn three_planes() -> (Edges, Vec<u8>, Vec<f64>) {
+        use crate::cc::edges::test_graph;
+        use relief_geom::{dot3, Intrinsics};
+        let (w, h) = (72, 24);
+        let k = Intrinsics {
+            fx: 600.0,
+            fy: 600.0,
+            cx: 35.3,
+            cy: 11.5,
+        };
+        let ray = |g: usize| {
+            [
+                ((g % w) as f64 - k.cx) / k.fx,
+                ((g / w) as f64 - k.cy) / k.fy,
+                1.0,
+            ]
+        };
+        // The middle plane sits 0.5 nearer: it shows between x = -/+1.67,
+        // about 10 px either side of the centre.
+        let planes = [
+            (normalize3([0.3, 0.1, -1.0]), [0.0, 0.0, 100.0]),
+            (normalize3([0.0, 0.1, -1.0]), [0.0, 0.0, 99.5]),
+            (normalize3([-0.3, 0.1, -1.0]), [0.0, 0.0, 100.0]),
+        ];
+        let depth = |p: usize, g: usize| dot3(planes[p].0, planes[p].1) / dot3(planes[p].0, ray(g));
+        let side = |g: usize| {
+            (0..3)
+                .min_by(|&a, &b| depth(a, g).total_cmp(&depth(b, g)))
+                .unwrap()
+        };
+        let (edges, pixels) = test_graph(w, h, &k, |_| false, |g| planes[side(g)].0);
+        let sides: Vec<u8> = pixels.iter().map(|&g| side(g as usize) as u8).collect();
+        let u = pixels
+            .iter()
+            .map(|&g| depth(side(g as usize), g as usize).ln())
+            .collect();
+        (edges, sides, u)
+    }
+
+    #[test]
+    fn no_piece_that_holds_prior_pixels_moves_not_even_through_one_without() {
+        // A and B hold prior pixels; X sits 5e-3 too far and B 1e-2: no
+        // crease fits. The middle piece goes back to one of them; before
+        // (2026-12-25) the tree from A moved B along with it, off its prior.
+        let (edges, sides, truth) = three_planes();
+        let (comp0, n0) = initial_components(&edges, truth.len());
+        assert_eq!(n0, 3, "one component per plane");
+        let start: Vec<f64> = truth
+            .iter()
+            .zip(&sides)
+            .map(|(t, &s)| t + [0.0, 5e-3, 1e-2][s as usize])
+            .collect();
+        let first = |side: u8| sides.iter().position(|&s| s == side).unwrap();
+        let prior = [first(0), first(2)];
+        let mut u = start.clone();
+        let resid = residuals(&edges, &u);
+        let regs = regions(&edges, &comp0, n0, &resid, 1e-4, &vec![true; edges.len()]);
+        let informative = vec![true; edges.len()];
+        let moved = piece_consensus(
+            &edges,
+            &comp0,
+            &regs,
+            &resid,
+            &mut u,
+            &|i| prior.contains(&i),
+            &informative,
+        );
+        assert!(moved >= 1, "the middle piece moves");
+        for (i, (&a, &b)) in u.iter().zip(&start).enumerate() {
+            if sides[i] != 1 {
+                assert_eq!(a.to_bits(), b.to_bits(), "a prior-holding piece moved");
+            }
+        }
+        let off = |i: usize| u[i] - truth[i];
+        let x = off(first(1));
+        assert!(
+            (x - off(first(0))).abs() < WINDOW || (x - off(first(2))).abs() < WINDOW,
+            "the middle piece fits one neighbour: offset {x:.2e}"
+        );
     }
 
     #[test]
