@@ -195,9 +195,20 @@ fn main() -> anyhow::Result<()> {
                 add_noise(&mut r.normals, noise_deg.to_radians());
             }
             let projection = Projection::Perspective(k);
-            let bini = integrate(&r.normals, &r.mask, &projection, &BiniParams::default())?;
             let cc = integrate_cc(&r.normals, &r.mask, &projection, &cc_params, &mut |_| {})?;
-            let (mb, mc) = (made(&bini.depth, &r.depth), made(&cc.depth, &r.depth));
+            // NO_BINI=1: cc alone (BiNI's column is then NaN).
+            let bini = if std::env::var_os("NO_BINI").is_some() {
+                None
+            } else {
+                Some(integrate(
+                    &r.normals,
+                    &r.mask,
+                    &projection,
+                    &BiniParams::default(),
+                )?)
+            };
+            let mb = bini.as_ref().map_or(f64::NAN, |b| made(&b.depth, &r.depth));
+            let mc = made(&cc.depth, &r.depth);
             if std::env::var_os("PARTS").is_some() {
                 let parts = composed.part_map(&r.triangle);
                 let fmt = |d: &DepthMap| {
@@ -210,7 +221,7 @@ fn main() -> anyhow::Result<()> {
                 eprintln!(
                     "{} {dx}/{dy}: part log offsets (1e-3) BiNI [{}] cc [{}]",
                     scene.name,
-                    fmt(&bini.depth),
+                    bini.as_ref().map_or("-".to_string(), |b| fmt(&b.depth)),
                     fmt(&cc.depth)
                 );
             }

@@ -10,6 +10,10 @@
 //! with f64 normals and the principal point moved by (0.37, 0.61) px
 //! (`occ_subpixel`) cc gives 0.250 against BiNI's 0.233, and at half size
 //! 1.1-15.0 mm against 0.36-0.99 (docs/validation.md).
+//!
+//! Also cc's map of which pieces' depths are known (`BiniOutput::pieces`)
+//! on occ13 (Spot's head) and occ02 (a sphere placed at a chance offset),
+//! and the depth prior's lever on occ13, occ02 and occ07.
 
 use relief_bini::{integrate, integrate_cc, BiniParams, CcParams};
 use relief_geom::{DepthMap, NormalFrame, Projection};
@@ -310,4 +314,79 @@ fn pieces_that_hold_prior_pixels_end_at_them() {
         worst < 1e-3,
         "a prior pixel is {worst:.2e} off in log depth"
     );
+}
+
+/// occ02: a sphere in front of a box, apart. The solve puts the sphere
+/// where some of its jump edges fit, enough for a link by count; the
+/// occlusion order refuses it (informative edges beyond every crease say
+/// the box is in front in places, the sphere in others), so the sphere is
+/// a piece of unknown depth, and one prior pixel at its sample and one at
+/// the box's place both. Measured: one unknown piece of 23,198 px, all
+/// sphere; MADE 32.4 mm without a prior, 0.012 with the two pixels.
+#[test]
+fn a_sphere_placed_at_a_chance_offset_is_called_unknown() {
+    let Rendered {
+        scene,
+        composed,
+        r,
+        normals,
+        k,
+    } = render("occ02_box_sphere");
+    let (w, h) = r.depth.size();
+    let projection = Projection::Perspective(k);
+    let out = integrate_cc(
+        &normals,
+        &r.mask,
+        &projection,
+        &CcParams::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let pieces = out.pieces.as_ref().expect("cc reports its pieces");
+    let sphere = scene
+        .parts
+        .iter()
+        .position(|p| matches!(p.shape, PartShape::Sphere))
+        .unwrap() as u32;
+    let parts = composed.part_map(&r.triangle);
+    let unknown: Vec<_> = pieces.unknown(256).collect();
+    assert_eq!(unknown.len(), 1, "unknown pieces: {}", unknown.len());
+    let (l, piece) = unknown[0];
+    let sphere_px = (0..w * h)
+        .filter(|&i| pieces.label.as_slice()[i] == l && parts.as_slice()[i] == Some(sphere))
+        .count();
+    let all_sphere = parts
+        .as_slice()
+        .iter()
+        .filter(|p| **p == Some(sphere))
+        .count();
+    println!(
+        "occ02: unknown piece {l} of {} px, {sphere_px} of the sphere's {all_sphere}; MADE {:.3} mm",
+        piece.pixels,
+        made(&out.depth, &r.depth)
+    );
+    assert!(
+        sphere_px as f64 >= 0.99 * piece.pixels as f64,
+        "not the sphere"
+    );
+    assert!(
+        sphere_px as f64 >= 0.95 * all_sphere as f64,
+        "only part of the sphere"
+    );
+    let mut prior = relief_geom::Grid::filled(w, h, f64::NAN);
+    for (c, row) in [piece.sample, pieces.pieces[0].sample] {
+        prior.as_mut_slice()[row * w + c] = r.depth.get(c, row).expect("inside the image");
+    }
+    let params = CcParams {
+        prior: Some(relief_bini::DepthPrior {
+            depth: prior,
+            weight: relief_bini::DEFAULT_CC_PRIOR_WEIGHT,
+        }),
+        ..CcParams::default()
+    };
+    let anchored = integrate_cc(&normals, &r.mask, &projection, &params, &mut |_| {}).unwrap();
+    let m = made(&anchored.depth, &r.depth);
+    println!("occ02 with two prior pixels: MADE {m:.3} mm");
+    // Ten times the measured 0.012 mm; 32.4 without.
+    assert!(m < 0.12, "MADE {m:.3} mm with the sphere anchored");
 }

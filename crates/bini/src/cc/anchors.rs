@@ -8,22 +8,28 @@
 //! at least [`LINK_MIN_EDGES`] of their crossing edges fit within
 //! [`LINK_FIT`], counting only edges whose prediction two degrees of normal
 //! error cannot move out of that window ([`informative_edges`]: near a
-//! silhouette every offset fits). The largest group is the reference, and
-//! a group holding depth-prior pixels has its own depth; every other
-//! group's depth relative to them is unknown.
+//! silhouette every offset fits), unless as many of those edges say that
+//! each side is in front of the other ([`both_in_front`]: at an occlusion
+//! the occluded side is the farther one all along, so edges beyond every
+//! crease on both sides mean the solve put a part at a chance offset among
+//! its jump heights). The largest group is the reference, and a group
+//! holding depth-prior pixels has its own depth; every other group's depth
+//! relative to them is unknown.
 //!
-//! It is a guide, not a proof (docs/validation.md). Jump edges also fit
-//! where the solve put a part at one of its jump heights, and near-contact
-//! jumps can hold as many fitting edges as contacts: on the occlusion
-//! suite at full size three of the eight scenes of separate parts come out
-//! as one piece, while Spot's head in occ13 is called unknown at all five
-//! sub-pixel shifts and no touching contact is; two box faces of about 900
-//! pixels seen at grazing angles are called unknown though within 1.5 mm.
-//! At half size both errors grow (the bunny of occ10 6.6k pixels off but
-//! called known at two shifts, 2-6k pixels within 2 mm called unknown).
+//! It is a guide, not a proof (docs/validation.md). Where a jump looks like
+//! a continuation (parallel faces, occ08) nothing in the normals tells it,
+//! and near-contact jumps can hold as many fitting edges as contacts: on
+//! the occlusion suite at full size occ07's parts and occ08's boxes come
+//! out partly or wholly as one piece, while Spot's head in occ13 is called
+//! unknown at all five sub-pixel shifts and no touching contact is; two box
+//! faces of about 900 pixels seen at grazing angles are called unknown
+//! though within 1.5 mm. At half size both errors grow (the bunny of occ10
+//! 6.6k pixels off but called known at two shifts, 2-6k pixels within 2 mm
+//! called unknown); with 3 degrees of noise the order test calls more
+//! touching pieces unknown.
 
 use rayon::prelude::*;
-use relief_geom::UnionFind;
+use relief_geom::{dot3, UnionFind};
 
 use super::edges::Edges;
 use super::pieces;
@@ -82,6 +88,7 @@ pub(super) fn move_to_prior(
     gentle: &[bool],
     u: &mut [f64],
     informative: &[bool],
+    crease_range: &CreaseRange,
     prior_log: &[f64],
     pixels: &[u32],
     width: usize,
@@ -94,6 +101,7 @@ pub(super) fn move_to_prior(
         gentle,
         u,
         informative,
+        crease_range,
         &has_prior,
         pixels,
         width,
@@ -159,6 +167,7 @@ pub(super) fn groups(
     gentle: &[bool],
     u: &[f64],
     informative: &[bool],
+    crease_range: &CreaseRange,
     has_prior: &dyn Fn(usize) -> bool,
     pixels: &[u32],
     width: usize,
@@ -182,7 +191,16 @@ pub(super) fn groups(
                 .iter()
                 .filter(|&&(_, e)| informative[e as usize] && resid[e as usize].abs() < LINK_FIT)
                 .count();
-            if inside >= LINK_MIN_EDGES {
+            if inside >= LINK_MIN_EDGES
+                && !both_in_front(
+                    edges,
+                    u,
+                    &run_lo(run, &mut |c| uf.find(region[c as usize]), comp0, edges),
+                    run,
+                    informative,
+                    crease_range,
+                )
+            {
                 joins.push(run[0].0);
             }
         }
@@ -256,12 +274,89 @@ pub(super) fn groups(
     (label, out)
 }
 
+/// Per edge: the log ratio `ln(z_a / z_b)` with the crease at `a` and
+/// with it at `b` (each tangent plane carried to the other pixel), in
+/// either order: the ratios a continuous surface can show across the edge.
+pub(super) type CreaseRange<'a> = dyn Fn(usize) -> (f64, f64) + Sync + 'a;
+
+/// The crease range of `edges`' edge `e` from the unit normals `units` and
+/// the `z = 1` rays of its pixels.
+pub(super) fn crease_range(
+    edges: &Edges,
+    e: usize,
+    units: &[[f64; 3]],
+    ray: &dyn Fn(u32) -> [f64; 3],
+) -> (f64, f64) {
+    let (a, b) = (edges.a[e] as usize, edges.b[e] as usize);
+    let (ra, rb) = (ray(a as u32), ray(b as u32));
+    let (na, nb) = (units[a], units[b]);
+    let at_a = (dot3(nb, rb) / dot3(nb, ra)).ln();
+    let at_b = (dot3(na, rb) / dot3(na, ra)).ln();
+    (at_a.min(at_b), at_a.max(at_b))
+}
+
+/// Per unknown of a run of crossing edges: whether `a` is on the run's
+/// lower side.
+fn run_lo(
+    run: &[(u64, u32)],
+    label: &mut dyn FnMut(u32) -> u32,
+    comp0: &[u32],
+    edges: &Edges,
+) -> Vec<bool> {
+    let lo = (run[0].0 >> 32) as u32;
+    run.iter()
+        .map(|&(_, e)| label(comp0[edges.a[e as usize] as usize]) == lo)
+        .collect()
+}
+
+/// Do at least [`LINK_MIN_EDGES`] of the run's informative edges say that
+/// the lower side is in front, and as many that the higher side is? An
+/// edge says so where `u` puts its far pixel beyond what any crease between
+/// the two pixel centres allows (`crease_range`), by more than
+/// [`LINK_FIT`]. At an occlusion the occluded side is always the farther
+/// one, so at the true offsets every such edge of a pair says the same; at
+/// a chance offset among the jump heights (the solve puts a part where
+/// some of its jump edges fit) some say one side, some the other.
+fn both_in_front(
+    edges: &Edges,
+    u: &[f64],
+    a_lo: &[bool],
+    run: &[(u64, u32)],
+    informative: &[bool],
+    crease_range: &CreaseRange,
+) -> bool {
+    let (mut lo_behind, mut hi_behind) = (0usize, 0usize);
+    for (&(_, e), &a_is_lo) in run.iter().zip(a_lo) {
+        let e = e as usize;
+        if !informative[e] || edges.suspect[e] {
+            continue;
+        }
+        let x = u[edges.a[e] as usize] - u[edges.b[e] as usize];
+        let (min, max) = crease_range(e);
+        // x = ln(z_a / z_b) above the range: a is farther than a crease
+        // allows.
+        let a_behind = if x > max + LINK_FIT {
+            true
+        } else if x < min - LINK_FIT {
+            false
+        } else {
+            continue;
+        };
+        if a_behind == a_is_lo {
+            lo_behind += 1;
+        } else {
+            hi_behind += 1;
+        }
+    }
+    lo_behind.min(hi_behind) >= LINK_MIN_EDGES
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::cc::edges::{test_graph, test_roof};
     use crate::cc::initial_components;
-    use relief_geom::{normalize3, Intrinsics};
+    use relief_geom::{dot3, normalize3, Intrinsics};
 
     /// The groups of `test_roof(23.5, jump)`'s true log depth.
     fn roof_groups(jump: f64) -> (Vec<u32>, Vec<Group>) {
@@ -269,7 +364,18 @@ mod tests {
         let (comp0, n0) = initial_components(&edges, u.len());
         assert_eq!(n0, 2, "one component per plane");
         let all = vec![true; edges.len()];
-        groups(&edges, &comp0, n0, &all, &u, &all, &|_| false, &pixels, 48)
+        groups(
+            &edges,
+            &comp0,
+            n0,
+            &all,
+            &u,
+            &all,
+            &|_| (f64::NEG_INFINITY, f64::INFINITY),
+            &|_| false,
+            &pixels,
+            48,
+        )
     }
 
     /// The roof with its right plane 5e-3 too far, after `move_to_prior`
@@ -289,7 +395,18 @@ mod tests {
             prior[i] = truth[i];
         }
         let all = vec![true; edges.len()];
-        let moved = move_to_prior(&edges, &comp0, n0, &all, &mut u, &all, &prior, &pixels, 48);
+        let moved = move_to_prior(
+            &edges,
+            &comp0,
+            n0,
+            &all,
+            &mut u,
+            &all,
+            &|_| (f64::NEG_INFINITY, f64::INFINITY),
+            &prior,
+            &pixels,
+            48,
+        );
         assert_eq!(moved, 1, "the right plane moves, the left one fits");
         let err: Vec<(f64, bool)> = u
             .iter()
@@ -387,5 +504,172 @@ mod tests {
             let grazing = edges.b[e] >= 2;
             assert_eq!(inf[e], !grazing, "edge {e}");
         }
+    }
+
+    /// The graph, true log depth, side per unknown and crease range per edge.
+    type TwoPlanes = (Edges, Vec<f64>, Vec<bool>, Vec<(f64, f64)>);
+
+    /// Two planes on a 48 x 96 grid at f = 3000 px: `n1` left of column 24
+    /// and `n2` right of it, or (`crease`) whichever is nearer (they meet
+    /// along their intersection line). Returns the graph, the true log
+    /// depth, whether each unknown is on the right plane, and each edge's
+    /// crease range.
+    fn two_planes(crease: bool, right_depth: f64) -> TwoPlanes {
+        let (w, h) = (48, 96);
+        let k = Intrinsics {
+            fx: 3000.0,
+            fy: 3000.0,
+            cx: 23.5,
+            cy: 47.5,
+        };
+        let ray = |g: usize| {
+            [
+                ((g % w) as f64 - k.cx) / k.fx,
+                ((g / w) as f64 - k.cy) / k.fy,
+                1.0,
+            ]
+        };
+        let n1 = normalize3([0.1, 0.05, -1.0]);
+        let n2 = normalize3([-0.1, -0.05, -1.0]);
+        let z = |n: [f64; 3], depth: f64, g: usize| dot3(n, [0.0, 0.0, depth]) / dot3(n, ray(g));
+        let right = |g: usize| {
+            if crease {
+                z(n2, right_depth, g) < z(n1, 100.0, g)
+            } else {
+                g % w >= 24
+            }
+        };
+        let normal = |g: usize| if right(g) { n2 } else { n1 };
+        let (edges, pixels) = test_graph(w, h, &k, |_| false, normal);
+        let u: Vec<f64> = pixels
+            .iter()
+            .map(|&g| {
+                let g = g as usize;
+                if right(g) {
+                    z(n2, right_depth, g).ln()
+                } else {
+                    z(n1, 100.0, g).ln()
+                }
+            })
+            .collect();
+        let side: Vec<bool> = pixels.iter().map(|&g| right(g as usize)).collect();
+        let units: Vec<[f64; 3]> = pixels.iter().map(|&g| normal(g as usize)).collect();
+        let ray_of = |i: u32| ray(pixels[i as usize] as usize);
+        let ranges = (0..edges.len())
+            .map(|e| crease_range(&edges, e, &units, &ray_of))
+            .collect();
+        (edges, u, side, ranges)
+    }
+
+    #[test]
+    fn a_crease_between_pixel_centres_lies_in_the_crease_range() {
+        let (edges, u, side, ranges) = two_planes(true, 100.0);
+        let mut crossing = 0;
+        for e in 0..edges.len() {
+            let (a, b) = (edges.a[e] as usize, edges.b[e] as usize);
+            let x = u[a] - u[b];
+            let (min, max) = ranges[e];
+            if side[a] == side[b] {
+                // On one plane both ends of the range are the exact ratio.
+                assert!(
+                    (min - x).abs() < 1e-12 && (max - x).abs() < 1e-12,
+                    "edge {e}"
+                );
+            } else {
+                crossing += 1;
+                assert!(
+                    x >= min - 1e-12 && x <= max + 1e-12,
+                    "edge {e}: {x} not in {min}..{max}"
+                );
+                assert!(max - min > 1e-5, "a crease edge's range is wide");
+            }
+        }
+        assert!(crossing > 96, "{crossing} crossing edges");
+    }
+
+    #[test]
+    fn a_part_at_a_chance_offset_among_its_jump_heights_is_not_linked() {
+        // The right plane 5 % nearer, seen beside the left one: its jump
+        // height changes by about 3e-3 in log depth down the boundary.
+        // Put it where the median crossing edge fits: some 50 edges fit
+        // within 3e-4, and on either side of them about 100 edges say that
+        // one side, then the other, is in front.
+        let (edges, mut u, side, ranges) = two_planes(false, 95.0);
+        let mut r: Vec<f64> = (0..edges.len())
+            .filter(|&e| side[edges.a[e] as usize] != side[edges.b[e] as usize])
+            .map(|e| {
+                let (a, b) = (edges.a[e] as usize, edges.b[e] as usize);
+                let toward_right = if side[b] { 1.0 } else { -1.0 };
+                toward_right * (u[a] - u[b] - edges.log_ratio[e])
+            })
+            .collect();
+        r.sort_by(f64::total_cmp);
+        let c = r[r.len() / 2];
+        let fits = r.iter().filter(|v| (*v - c).abs() < LINK_FIT).count();
+        assert!(
+            fits >= LINK_MIN_EDGES,
+            "{fits} edges fit at the chance offset"
+        );
+        for (ui, &s) in u.iter_mut().zip(&side) {
+            if s {
+                *ui += c;
+            }
+        }
+        let (comp0, n0) = initial_components(&edges, u.len());
+        assert_eq!(n0, 2, "one component per plane");
+        let all = vec![true; edges.len()];
+        let range = |e: usize| ranges[e];
+        let pixels: Vec<u32> = (0..u.len() as u32).collect();
+        let (_, split) = groups(
+            &edges,
+            &comp0,
+            n0,
+            &all,
+            &u,
+            &all,
+            &range,
+            &|_| false,
+            &pixels,
+            48,
+        );
+        assert_eq!(split.len(), 2, "linked at a chance offset");
+        assert!(!split[1].known);
+        // Without the occlusion-order test the chance fits link them.
+        let open = |_: usize| (f64::NEG_INFINITY, f64::INFINITY);
+        let (_, linked) = groups(
+            &edges,
+            &comp0,
+            n0,
+            &all,
+            &u,
+            &all,
+            &open,
+            &|_| false,
+            &pixels,
+            48,
+        );
+        assert_eq!(
+            linked.len(),
+            1,
+            "the fixture's chance fits are a link by count"
+        );
+        // A true crease is linked at its offset.
+        let (edges, u, _, ranges) = two_planes(true, 100.0);
+        let (comp0, n0) = initial_components(&edges, u.len());
+        let range = |e: usize| ranges[e];
+        let all = vec![true; edges.len()];
+        let (_, one) = groups(
+            &edges,
+            &comp0,
+            n0,
+            &all,
+            &u,
+            &all,
+            &range,
+            &|_| false,
+            &pixels,
+            48,
+        );
+        assert_eq!(one.len(), 1, "a crease split");
     }
 }

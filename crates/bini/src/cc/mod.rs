@@ -47,8 +47,9 @@
 //!
 //! 8. **Pieces** (relief's addition, issue 18; the `anchors` module). The
 //!    result's pieces (`BiniOutput::pieces`): regions linked by at least 32
-//!    crossing edges that fit and that a degree of normal error cannot move
-//!    out of the fit; the largest is the reference, and every piece not
+//!    crossing edges that fit and that two degrees of normal error cannot
+//!    move out of the fit, unless 32 such edges say that each side is in
+//!    front of the other; the largest is the reference, and every piece not
 //!    linked to it (or, with a depth prior, holding no prior pixel) has a
 //!    depth the normals do not fix. One-sided: a piece called unknown is.
 //!
@@ -338,6 +339,12 @@ fn integrate_on_pool(
     let units = pieces::unit_normals(&px.pixels, normals);
     let gentle = pieces::gentle_edges(&px.edges, &units);
     let informative = anchors::informative_edges(&px.edges, &units, 0.5 * (k.fx + k.fy));
+    let ray = |i: u32| {
+        let g = px.pixels[i as usize] as usize;
+        let (col, row) = ((g % px.w) as f64, (g / px.w) as f64);
+        [(col - k.cx) / k.fx, (row - k.cy) / k.fy, 1.0]
+    };
+    let crease = |e: usize| anchors::crease_range(&px.edges, e, &units, &ray);
     let region_fit = if params.piece_fit > 0.0 {
         params.piece_fit
     } else {
@@ -365,6 +372,7 @@ fn integrate_on_pool(
             &gentle,
             &mut u,
             &informative,
+            &crease,
             prior_log,
             &px.pixels,
             px.w,
@@ -381,7 +389,7 @@ fn integrate_on_pool(
     timings.solve += t_refine.elapsed().as_secs_f64();
     let gauged = gauge(&px, &irls, &u);
     let (depth, weights_vertical, weights_horizontal) = px.maps(&u, &gauged, params.k);
-    let pieces = px.pieces(&comp0, n_comp, &gentle, &u, &informative);
+    let pieces = px.pieces(&comp0, n_comp, &gentle, &u, &informative, &crease);
     timings.total = t_start.elapsed().as_secs_f64();
     info.seconds = timings;
     Ok(BiniOutput {
@@ -490,6 +498,7 @@ impl Pixels {
         gentle: &[bool],
         u: &[f64],
         informative: &[bool],
+        crease: &anchors::CreaseRange,
     ) -> Pieces {
         let has_prior = |i: usize| self.prior.as_ref().is_some_and(|(pv, _)| pv[i].is_finite());
         let (label, groups) = anchors::groups(
@@ -499,6 +508,7 @@ impl Pixels {
             gentle,
             u,
             informative,
+            crease,
             &has_prior,
             &self.pixels,
             self.w,
