@@ -77,6 +77,30 @@ fn render(name: &str) -> Rendered {
     }
 }
 
+/// cc with its defaults on a render, and the index of its first part of
+/// `shape`.
+fn cc_and_part(
+    rendered: &Rendered,
+    shape: fn(&PartShape) -> bool,
+) -> (relief_bini::BiniOutput, u32) {
+    let projection = Projection::Perspective(rendered.k);
+    let out = integrate_cc(
+        &rendered.normals,
+        &rendered.r.mask,
+        &projection,
+        &CcParams::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let part = rendered
+        .scene
+        .parts
+        .iter()
+        .position(|p| shape(&p.shape))
+        .expect("the scene has that part") as u32;
+    (out, part)
+}
+
 #[test]
 fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
     let Rendered { r, normals, k, .. } = render("occ10_bunny_on_box");
@@ -123,29 +147,18 @@ fn the_piece_consensus_puts_the_bunny_back_on_its_box() {
 /// map errs both ways (docs/validation.md).
 #[test]
 fn spots_head_is_a_piece_of_unknown_depth() {
+    let rendered = render("occ13_spot_sphere_on_box");
+    let (out, spot_part) = cc_and_part(&rendered, |s| matches!(s, PartShape::Spot));
     let Rendered {
-        scene,
         composed,
         r,
         normals,
         k,
-    } = render("occ13_spot_sphere_on_box");
+        ..
+    } = rendered;
     let (w, h) = r.depth.size();
     let projection = Projection::Perspective(k);
-    let out = integrate_cc(
-        &normals,
-        &r.mask,
-        &projection,
-        &CcParams::default(),
-        &mut |_| {},
-    )
-    .unwrap();
     let pieces = out.pieces.as_ref().expect("cc reports its pieces");
-    let spot_part = scene
-        .parts
-        .iter()
-        .position(|p| matches!(p.shape, PartShape::Spot))
-        .unwrap() as u32;
     let parts = composed.part_map(&r.triangle);
     // Each pixel's error after the median scale, relative to the reference
     // piece's median error (mm).
@@ -308,12 +321,14 @@ fn pieces_that_hold_prior_pixels_end_at_them() {
         .fold(0.0, f64::max);
     let m = made(&out.depth, &r.depth);
     println!("occ07 with 30 prior pixels per part: MADE {m:.3} mm, worst prior pixel off by {worst:.2e} in log depth");
-    // Measured 2.7e-4 (the prior pulls against the edges with weight 1):
-    // within cc's link window, 3e-4, and a margin.
+    // Measured 1.8e-4 (the old build 6.7e-2): within cc's link window,
+    // 3e-4 (groups move to their prior only past it), and a margin. MADE:
+    // about twice the measured 1.83 mm (the old build 9.56).
     assert!(
         worst < 1e-3,
         "a prior pixel is {worst:.2e} off in log depth"
     );
+    assert!(m < 4.0, "MADE {m:.3} mm");
 }
 
 /// occ02: a sphere in front of a box, apart. The solve puts the sphere
@@ -325,29 +340,18 @@ fn pieces_that_hold_prior_pixels_end_at_them() {
 /// sphere; MADE 32.4 mm without a prior, 0.012 with the two pixels.
 #[test]
 fn a_sphere_placed_at_a_chance_offset_is_called_unknown() {
+    let rendered = render("occ02_box_sphere");
+    let (out, sphere) = cc_and_part(&rendered, |s| matches!(s, PartShape::Sphere));
     let Rendered {
-        scene,
         composed,
         r,
         normals,
         k,
-    } = render("occ02_box_sphere");
+        ..
+    } = rendered;
     let (w, h) = r.depth.size();
     let projection = Projection::Perspective(k);
-    let out = integrate_cc(
-        &normals,
-        &r.mask,
-        &projection,
-        &CcParams::default(),
-        &mut |_| {},
-    )
-    .unwrap();
     let pieces = out.pieces.as_ref().expect("cc reports its pieces");
-    let sphere = scene
-        .parts
-        .iter()
-        .position(|p| matches!(p.shape, PartShape::Sphere))
-        .unwrap() as u32;
     let parts = composed.part_map(&r.triangle);
     let unknown: Vec<_> = pieces.unknown(256).collect();
     assert_eq!(unknown.len(), 1, "unknown pieces: {}", unknown.len());

@@ -587,6 +587,27 @@ mod tests {
         assert!(crossing > 96, "{crossing} crossing edges");
     }
 
+    /// The groups of `u` with every edge gentle and informative, the given
+    /// crease ranges, no prior (the 48-column grid of [`two_planes`]).
+    fn groups_of(edges: &Edges, u: &[f64], range: &CreaseRange) -> Vec<Group> {
+        let (comp0, n0) = initial_components(edges, u.len());
+        let all = vec![true; edges.len()];
+        let pixels: Vec<u32> = (0..u.len() as u32).collect();
+        groups(
+            edges,
+            &comp0,
+            n0,
+            &all,
+            u,
+            &all,
+            range,
+            &|_| false,
+            &pixels,
+            48,
+        )
+        .1
+    }
+
     #[test]
     fn a_part_at_a_chance_offset_among_its_jump_heights_is_not_linked() {
         // The right plane 5 % nearer, seen beside the left one: its jump
@@ -615,39 +636,18 @@ mod tests {
                 *ui += c;
             }
         }
-        let (comp0, n0) = initial_components(&edges, u.len());
-        assert_eq!(n0, 2, "one component per plane");
-        let all = vec![true; edges.len()];
-        let range = |e: usize| ranges[e];
-        let pixels: Vec<u32> = (0..u.len() as u32).collect();
-        let (_, split) = groups(
-            &edges,
-            &comp0,
-            n0,
-            &all,
-            &u,
-            &all,
-            &range,
-            &|_| false,
-            &pixels,
-            48,
+        assert_eq!(
+            initial_components(&edges, u.len()).1,
+            2,
+            "one component per plane"
         );
+        let range = |e: usize| ranges[e];
+        let split = groups_of(&edges, &u, &range);
         assert_eq!(split.len(), 2, "linked at a chance offset");
         assert!(!split[1].known);
         // Without the occlusion-order test the chance fits link them.
         let open = |_: usize| (f64::NEG_INFINITY, f64::INFINITY);
-        let (_, linked) = groups(
-            &edges,
-            &comp0,
-            n0,
-            &all,
-            &u,
-            &all,
-            &open,
-            &|_| false,
-            &pixels,
-            48,
-        );
+        let linked = groups_of(&edges, &u, &open);
         assert_eq!(
             linked.len(),
             1,
@@ -655,21 +655,8 @@ mod tests {
         );
         // A true crease is linked at its offset.
         let (edges, u, _, ranges) = two_planes(true, 100.0);
-        let (comp0, n0) = initial_components(&edges, u.len());
         let range = |e: usize| ranges[e];
-        let all = vec![true; edges.len()];
-        let (_, one) = groups(
-            &edges,
-            &comp0,
-            n0,
-            &all,
-            &u,
-            &all,
-            &range,
-            &|_| false,
-            &pixels,
-            48,
-        );
+        let one = groups_of(&edges, &u, &range);
         assert_eq!(one.len(), 1, "a crease split");
     }
 }
