@@ -26,7 +26,7 @@ pub enum FrameArg {
 pub enum MethodArg {
     /// Bilateral normal integration (Cao et al. 2022).
     Bini,
-    /// Continuous components (Milano et al. 2026): one scale per smooth component; needs --intrinsics. Also writes pieces.png and warns about pieces whose depth the normals do not fix (parts that meet the rest only at depth jumps).
+    /// Continuous components (Milano et al. 2026): one scale per smooth component; needs --intrinsics. Also writes pieces.png and warns about pieces whose depth the normals do not fix (parts that meet the rest only at depth jumps); a guide, one-sided: a jump that looks like a continuation (parallel faces side by side) is not named.
     Cc,
     /// Poisson integration: equal weights (k = 0), one exact solve.
     Poisson,
