@@ -6,11 +6,11 @@ scene (`recon synth diligent --suite occlusion`), per method.
 For N in --counts, draws N mask pixels per part (`parts.png`) at random
 (seeded, away from the part's border so each sees that part's surface),
 writes them as a prior (`.npy`, NaN elsewhere) and runs `bini integrate`
-with the prior in three settings: the reference mode and the exact mode
+with the prior (optionally with Gaussian noise of --noise-mm) in three settings: the reference mode and the exact mode
 with `--lambda1 1e6`, and cc with its default prior weight. Prints MADE
 (BiNI protocol, mm) as a markdown table. Needs numpy and pillow.
 
-    python3 scripts/occlusion_prior_lever.py SUITE_DIR OUT_DIR [--only occ10,occ13] [--counts 0,1,3,10,30] [--seed 0] [--methods reference,exact,cc]
+    python3 scripts/occlusion_prior_lever.py SUITE_DIR OUT_DIR [--only occ10,occ13] [--counts 0,1,3,10,30] [--seed 0] [--methods reference,exact,cc] [--noise-mm 0]
 """
 import argparse
 import json
@@ -45,6 +45,7 @@ def main():
     ap.add_argument("--counts", default="0,1,3,10,30")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--methods", default="reference,exact,cc", help="settings to run, of reference, exact, cc")
+    ap.add_argument("--noise-mm", type=float, default=0.0, help="Gaussian noise (mm, sigma) added to each prior depth")
     a = ap.parse_args()
     settings = [st for st in SETTINGS if st[0] in a.methods.split(",")]
     counts = [int(c) for c in a.counts.split(",")]
@@ -71,7 +72,8 @@ def main():
                 ys, xs = np.nonzero(interior(parts == k) & np.isfinite(gt))
                 if n and len(ys):
                     pick = rng.choice(len(ys), size=min(n, len(ys)), replace=False)
-                    prior[ys[pick], xs[pick]] = gt[ys[pick], xs[pick]]
+                    noise = rng.normal(0.0, a.noise_mm, size=len(pick)) if a.noise_mm > 0 else 0.0
+                    prior[ys[pick], xs[pick]] = gt[ys[pick], xs[pick]] + noise
             os.makedirs(os.path.join(a.out, s), exist_ok=True)
             prior_path = os.path.join(a.out, s, f"prior_{n}.npy")
             np.save(prior_path, prior)
