@@ -106,6 +106,9 @@ pub struct IntegrateArgs {
     /// Weight of the depth prior: BiNI's lambda1 (default 1e-4, the authors': in perspective it is small against the equations' weights, of about (focal length x n_z)^2, so only a dense prior acts; 1e6 with --solver exact for sparse anchors) or, for cc, the weight of each prior pixel's log-depth residual against edge weights of about 1 (default 1).
     #[arg(long, visible_alias = "prior-weight")]
     pub lambda1: Option<f64>,
+    /// Warn where the surface around a prior pixel ends farther than this from the prior (percent of the prior's depth; orthographic: of the result's depth range). The surface is read from the pixel's neighbours, so a pixel pinned as a spike counts as missed; report.json prior.agreement has the offsets.
+    #[arg(long, default_value_t = 0.2)]
+    pub prior_tolerance_percent: f64,
     /// Exclude pixels whose normal faces the camera less than this cosine (default: keep all, as the reference).
     #[arg(long)]
     pub min_facing_cos: Option<f64>,
@@ -300,6 +303,12 @@ impl IntegrateArgs {
     /// Reads, integrates, meshes, scores and writes; returns the report.
     pub fn execute(&self) -> Result<serde_json::Value> {
         let t_start = Instant::now();
+        if !(self.prior_tolerance_percent.is_finite() && self.prior_tolerance_percent >= 0.0) {
+            anyhow::bail!(
+                "--prior-tolerance-percent must be finite and >= 0, got {}",
+                self.prior_tolerance_percent
+            );
+        }
         let inputs = self.read_inputs()?;
         let pieces = matches!(self.method, MethodArg::Cc);
         let mut staging = Outputs::plan(
@@ -394,9 +403,15 @@ impl IntegrateArgs {
         let render_seconds = render_seconds?;
         let (metrics, metrics_seconds) = scored;
         let write_seconds = written? + mesh_written?;
+        let agreement = inputs.prior.as_ref().and_then(|prior| {
+            relief_bini::prior_agreement(&out.depth, &out.domain, prior, &inputs.projection)
+        });
         let mut report = report::build(self, &inputs, &out, &mesh, &params);
+        if let (Some(a), Some(_)) = (&agreement, report.get("prior")) {
+            report["prior"]["agreement"] = report::agreement_json(a, self.tolerance());
+        }
         report["metrics"] = metrics;
-        report["warnings"] = self.warnings(&inputs, &out).into();
+        report["warnings"] = self.warnings(&inputs, &out, agreement.as_ref()).into();
         report::set_seconds(
             &mut report,
             &out,
@@ -415,7 +430,12 @@ impl IntegrateArgs {
 
     /// What the user should know about this run's input and settings, one
     /// sentence each (also in `report.json`).
-    fn warnings(&self, inputs: &Inputs, result: &relief_bini::BiniOutput) -> Vec<String> {
+    fn warnings(
+        &self,
+        inputs: &Inputs,
+        result: &relief_bini::BiniOutput,
+        agreement: Option<&relief_bini::PriorAgreement>,
+    ) -> Vec<String> {
         let mut out = Vec::new();
         if let Some(pieces) = &result.pieces {
             let unknown: Vec<_> = pieces.unknown(report::PIECE_MIN_PIXELS).collect();
@@ -452,7 +472,43 @@ impl IntegrateArgs {
                 ));
             }
         }
+        if let Some(a) = agreement {
+            let over = a.over(self.tolerance());
+            if over > 0 {
+                let why = match self.method {
+                    MethodArg::Cc => {
+                        "a noisy prior there, or parts that meet at a depth jump the normals \
+                         do not show (parallel faces: cc puts both sides into one continuous \
+                         component and cannot move half of one; --solver exact with --lambda1 \
+                         1e6 and 10-30 prior pixels per part can), or a piece of the map \
+                         (pieces.png) that holds parts its prior pixels place apart"
+                    }
+                    _ => {
+                        "a noisy prior there, a depth jump the normals do not show, a prior \
+                         weight too small to act (--lambda1: the default 1e-4 is small against \
+                         BiNI's equation weights in perspective), or prior pixels pinned as \
+                         spikes instead of the parts moving (a sparse prior in BiNI's energy; \
+                         --method cc moves whole parts)"
+                    }
+                };
+                out.push(format!(
+                    "the surface ends more than {} % from the depth prior around {over} of \
+                     {} prior pixels (worst {:.2} % at column {}, row {}; report.json \
+                     prior.agreement): {why}",
+                    self.prior_tolerance_percent,
+                    a.pixels,
+                    100.0 * a.max_relative,
+                    a.worst.0,
+                    a.worst.1,
+                ));
+            }
+        }
         out
+    }
+
+    /// `--prior-tolerance-percent` as a fraction.
+    fn tolerance(&self) -> f64 {
+        0.01 * self.prior_tolerance_percent
     }
 
     /// One line naming the problem and, last, the file it comes from.

@@ -77,6 +77,25 @@ pub fn build(
     report
 }
 
+/// `prior.agreement` of `report.json`: how far the surface ended from the
+/// prior around its pixels (percent; the 16 worst pixels listed).
+pub fn agreement_json(a: &relief_bini::PriorAgreement, tolerance: f64) -> Value {
+    let mut worst: Vec<_> = a.offsets.iter().collect();
+    worst.sort_by(|x, y| y.1.abs().total_cmp(&x.1.abs()));
+    json!({
+        "pixels": a.pixels,
+        "median_abs_percent": 100.0 * a.median_relative,
+        "max_abs_percent": 100.0 * a.max_relative,
+        "tolerance_percent": 100.0 * tolerance,
+        "over_tolerance": a.over(tolerance),
+        "worst": worst
+            .iter()
+            .take(16)
+            .map(|((c, r), o)| json!({ "pixel": [c, r], "offset_percent": 100.0 * o }))
+            .collect::<Vec<_>>(),
+    })
+}
+
 /// Unknown pieces smaller than this are only counted in `report.json`
 /// and not warned about.
 pub const PIECE_MIN_PIXELS: usize = 256;

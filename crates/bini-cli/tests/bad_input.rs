@@ -127,6 +127,21 @@ fn unusable_inputs_fail_cleanly() {
     // ... and with the default mask (no usable pixel at all).
     assert_fails_cleanly("all-nan-default-mask", dir, &[&nan], "all_nan.npy", "empty");
 
+    // A tolerance for the prior's agreement that is not a number.
+    assert_fails_cleanly(
+        "prior-tolerance-nan",
+        dir,
+        &[
+            &normals,
+            "--mask".as_ref(),
+            &mask,
+            "--prior-tolerance-percent".as_ref(),
+            "NaN".as_ref(),
+        ],
+        "--prior-tolerance-percent",
+        "finite",
+    );
+
     // K.txt with 8 numbers.
     let k8 = dir.join("eight_numbers_K.txt");
     std::fs::write(&k8, "50 0 31.5\n0 50 23.5\n0 0\n").unwrap();

@@ -209,6 +209,10 @@ fn a_sparse_prior_draws_a_warning_for_bini_and_none_for_cc() {
     // Goblet with 12 GT pixels (0.05 % of its mask), and with every tenth
     // GT pixel (10 %): BiNI warns about the sparse one only (stderr and
     // `report.json`), cc about neither; the report records the coverage.
+    // BiNI at its default weight (1e-4) follows neither prior: the surface
+    // ends past 0.2 % from all 12 and 2,458 of 2,471 pixels (measured;
+    // MADE 9.02 mm as without), and it says so; cc meets both (0 of 12, 0
+    // of 2,471; measured within 0.003 and 0.07 %).
     let dir = shared("data/bini/Fig7_diligent/goblet");
     let gt = read_depth(&dir.join("depth_gt.npz"));
     let mask =
@@ -229,10 +233,11 @@ fn a_sparse_prior_draws_a_warning_for_bini_and_none_for_cc() {
     let sparse = write("sparse.npy", valid.len() / 12 + 1);
     let dense = write("dense.npy", 10);
     assert_eq!(sparse.1, 12);
-    for (method, (prior, count), warns) in [
-        ("bini", &sparse, true),
-        ("cc", &sparse, false),
-        ("bini", &dense, false),
+    for (method, (prior, count), warns, misses) in [
+        ("bini", &sparse, true, true),
+        ("cc", &sparse, false, false),
+        ("bini", &dense, false, true),
+        ("cc", &dense, false, false),
     ] {
         let out = bini_ok([
             "integrate".as_ref(),
@@ -255,8 +260,8 @@ fn a_sparse_prior_draws_a_warning_for_bini_and_none_for_cc() {
         assert_eq!(report["prior"]["pixels"].as_u64(), Some(*count as u64));
         let warnings = report["warnings"].as_array().expect("a warnings array");
         assert_eq!(
-            !warnings.is_empty(),
-            warns,
+            warnings.len(),
+            usize::from(warns) + usize::from(misses),
             "{method}, {count} prior pixels: {warnings:?}"
         );
         assert_eq!(
@@ -264,6 +269,21 @@ fn a_sparse_prior_draws_a_warning_for_bini_and_none_for_cc() {
             warns,
             "{stderr}"
         );
+        assert_eq!(
+            stderr.contains("warning: the surface ends more than 0.2 % from the depth prior"),
+            misses,
+            "{stderr}"
+        );
+        let agreement = &report["prior"]["agreement"];
+        let over = agreement["over_tolerance"]
+            .as_u64()
+            .expect("prior.agreement");
+        assert_eq!(agreement["pixels"].as_u64(), Some(*count as u64));
+        if misses {
+            assert!(over as f64 > 0.9 * *count as f64, "{agreement:#}");
+        } else {
+            assert_eq!(over, 0, "{agreement:#}");
+        }
     }
 }
 

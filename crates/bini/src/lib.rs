@@ -46,6 +46,7 @@
 //! (isolated); their depth is NaN and [`BiniInfo`] counts them. Grazing
 //! normals are counted and kept by default (see [`BiniParams::min_facing_cos`]).
 
+mod agreement;
 mod amg;
 pub mod baselines;
 mod cc;
@@ -71,6 +72,7 @@ pub use params::{
     REFERENCE_CG_MAX_ITER, REFERENCE_CG_TOL,
 };
 
+pub use agreement::{prior_agreement, PriorAgreement};
 pub use cc::{integrate_cc, CcParams};
 #[doc(hidden)]
 pub use cc::{integrate_cc_traced, CcTrace};

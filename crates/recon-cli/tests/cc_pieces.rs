@@ -271,15 +271,15 @@ fn spots_head_is_a_piece_of_unknown_depth() {
 /// 9.56 and 6.7e-2. (With the first pixel half the spacing in both builds
 /// pass: 2.67 mm, 1.9e-4. Pieces without prior pixels, such as the
 /// bunny's far ear, stay unknown and off.)
-#[test]
-fn pieces_that_hold_prior_pixels_end_at_them() {
-    let Rendered {
-        composed,
-        r,
-        normals,
-        k,
-        ..
-    } = render("occ07_four_parts");
+/// A prior of `per_part` ground-truth pixels per part, evenly spaced over
+/// each part's pixels whose 8 neighbours show the same part, and their
+/// indices.
+fn evenly_spaced_prior(
+    composed: &relief_synth::ComposedScene,
+    r: &relief_synth::MeshRender,
+    parts_count: u32,
+    per_part: usize,
+) -> (DepthMap, Vec<usize>) {
     let (w, h) = r.depth.size();
     let parts = composed.part_map(&r.triangle);
     let part = |c: isize, row: isize| -> Option<u32> {
@@ -290,7 +290,7 @@ fn pieces_that_hold_prior_pixels_end_at_them() {
     };
     let mut prior = relief_geom::Grid::filled(w, h, f64::NAN);
     let mut picked = Vec::new();
-    for p in 0..4u32 {
+    for p in 0..parts_count {
         // Pixels whose 8 neighbours show the same part.
         let inner: Vec<usize> = (0..w * h)
             .filter(|&i| {
@@ -299,12 +299,25 @@ fn pieces_that_hold_prior_pixels_end_at_them() {
             })
             .collect();
         assert!(inner.len() > 1000, "part {p}: {} inner pixels", inner.len());
-        for j in 0..30 {
-            let i = inner[j * inner.len() / 30 + inner.len() / 150];
+        for j in 0..per_part {
+            let i = inner[j * inner.len() / per_part + inner.len() / (5 * per_part)];
             prior.as_mut_slice()[i] = r.depth.as_slice()[i];
             picked.push(i);
         }
     }
+    (prior, picked)
+}
+
+#[test]
+fn pieces_that_hold_prior_pixels_end_at_them() {
+    let Rendered {
+        composed,
+        r,
+        normals,
+        k,
+        ..
+    } = render("occ07_four_parts");
+    let (prior, picked) = evenly_spaced_prior(&composed, &r, 4, 30);
     let params = CcParams {
         prior: Some(relief_bini::DepthPrior {
             depth: prior,
@@ -393,4 +406,55 @@ fn a_sphere_placed_at_a_chance_offset_is_called_unknown() {
     println!("occ02 with two prior pixels: MADE {m:.3} mm");
     // Ten times the measured 0.012 mm; 32.4 without.
     assert!(m < 0.12, "MADE {m:.3} mm with the sphere anchored");
+}
+
+/// The prior's agreement (`relief_bini::prior_agreement`, `report.json`
+/// `prior.agreement`, the warning past `--prior-tolerance-percent`): occ08's
+/// two boxes have parallel front faces, so cc puts both sides of their jump
+/// into one continuous component, and one prior pixel on each box cannot
+/// both be met: measured 0.545 and 0.571 % (8 mm) off. On occ10, where cc
+/// is right, 30 prior pixels per part all agree (measured: within 0.009 %).
+/// With the lever script's random pixels (seed 0): occ08 0.58-0.67 % at 1
+/// and 3 per part, every pixel past 0.2 %; none past it on occ09-13 at 1, 3
+/// or 30 per part.
+#[test]
+fn a_prior_that_the_result_cannot_meet_is_measured_as_missed() {
+    for (name, parts, per_part) in [
+        ("occ08_parallel_boxes", 2, 1),
+        ("occ10_bunny_on_box", 2, 30),
+    ] {
+        let Rendered {
+            composed,
+            r,
+            normals,
+            k,
+            ..
+        } = render(name);
+        let (prior, _) = evenly_spaced_prior(&composed, &r, parts, per_part);
+        let params = CcParams {
+            prior: Some(relief_bini::DepthPrior {
+                depth: prior.clone(),
+                weight: relief_bini::DEFAULT_CC_PRIOR_WEIGHT,
+            }),
+            ..CcParams::default()
+        };
+        let projection = Projection::Perspective(k);
+        let out = integrate_cc(&normals, &r.mask, &projection, &params, &mut |_| {}).unwrap();
+        let a = relief_bini::prior_agreement(&out.depth, &out.domain, &prior, &projection)
+            .expect("prior pixels inside the domain");
+        println!(
+            "{name}, {per_part} prior px per part: median {:.3} %, max {:.3} %, MADE {:.3} mm",
+            100.0 * a.median_relative,
+            100.0 * a.max_relative,
+            made(&out.depth, &r.depth)
+        );
+        assert_eq!(a.pixels, parts as usize * per_part);
+        if name.starts_with("occ08") {
+            // Half the boxes' 1.3 % jump each, less what the fit leaves.
+            assert!(a.over(0.003) == a.pixels, "{:?}", a.offsets);
+        } else {
+            // Ten times below the 0.2 % default, with a margin.
+            assert!(a.max_relative < 0.02e-2, "{:?}", a.offsets);
+        }
+    }
 }
