@@ -47,6 +47,14 @@ pub enum SolverArg {
     Direct,
 }
 
+/// Whether a `--depth-prior` path names a text file of pixels (`.csv`,
+/// `.txt`) rather than a depth map.
+fn is_points_file(path: &Path) -> bool {
+    path.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .is_some_and(|e| e == "csv" || e == "txt")
+}
+
 /// A depth prior on fewer than this fraction of the mask is sparse (see
 /// [`IntegrateArgs::warnings`]).
 const SPARSE_PRIOR_FRACTION: f64 = 0.01;
@@ -100,7 +108,7 @@ pub struct IntegrateArgs {
     /// Inner solver.
     #[arg(long, value_enum, default_value_t = SolverArg::Reference)]
     pub solver: SolverArg,
-    /// Depth prior (npy/npz/exr, NaN = no prior) pulling the result toward known depths.
+    /// Depth prior pulling the result toward known depths: a depth map (npy/npz/exr, NaN = no prior) or a few pixels in a text file (.csv/.txt, one `col row depth` per line, e.g. at report.json's cc.pieces.unknown[].sample).
     #[arg(long)]
     pub depth_prior: Option<PathBuf>,
     /// Weight of the depth prior: BiNI's lambda1 (default 1e-4, the authors': in perspective it is small against the equations' weights, of about (focal length x n_z)^2, so only a dense prior acts; 1e6 with --solver exact for sparse anchors) or, for cc, the weight of each prior pixel's log-depth residual against edge weights of about 1 (default 1).
@@ -202,6 +210,7 @@ impl IntegrateArgs {
                 let prior = self
                     .depth_prior
                     .as_deref()
+                    .filter(|p| !is_points_file(p))
                     .map(relief_io::read_depth)
                     .transpose();
                 (gt_normals, gt_depth, prior)
@@ -241,7 +250,10 @@ impl IntegrateArgs {
                 }
             };
         let gt_depth = sized(gt_depth_raw, self.gt_depth.as_deref(), "GT depth")?;
-        let prior = sized(prior_raw, self.depth_prior.as_deref(), "depth prior")?;
+        let prior = match self.depth_prior.as_deref() {
+            Some(p) if is_points_file(p) => Some(relief_io::read_depth_points(p, size.0, size.1)?),
+            p => sized(prior_raw, p, "depth prior")?,
+        };
         let gt_normals = match (gt_loaded, &self.gt_normals) {
             (Some(g), Some(p)) => {
                 if g.normals.size() != size {
@@ -453,7 +465,8 @@ impl IntegrateArgs {
                     "{} piece(s) of {pixels} pixels ({:.1} % of the domain; pieces.png labels {}{more}) \
                      meet the rest only at depth jumps or at edges that do not fit: their depths \
                      relative to {reference} are not fixed by the normals; one --depth-prior \
-                     pixel in each (report.json cc.pieces.unknown[].sample) places it",
+                     pixel in each (report.json cc.pieces.unknown[].sample) places it (a .csv \
+                     file of col,row,depth lines will do)",
                     unknown.len(),
                     100.0 * pixels as f64 / result.info.pixels.max(1) as f64,
                     labels.join(", "),
@@ -469,6 +482,23 @@ impl IntegrateArgs {
                      (on relief's occlusion suite it needs 10-30 pixels per part with \
                      --solver exact --lambda1 1e6 and makes the reference mode worse); \
                      --method cc with the same prior needs one to three pixels per part"
+                ));
+            }
+        }
+        if let Some(prior) = &inputs.prior {
+            let given = prior.as_slice().iter().filter(|d| d.is_finite()).count();
+            let used = agreement.map_or(0, |a| a.pixels);
+            if given == 0 {
+                out.push("the depth prior holds no finite value: it has no effect".to_string());
+            } else if used < given {
+                out.push(format!(
+                    "{} of {given} depth-prior pixels are not used: they lie outside the \
+                     integrated domain (the mask, less excluded pixels){}",
+                    given - used,
+                    match inputs.projection {
+                        Projection::Perspective(_) => " or are not positive",
+                        Projection::Orthographic { .. } => "",
+                    }
                 ));
             }
         }

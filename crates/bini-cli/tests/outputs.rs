@@ -510,3 +510,83 @@ fn cc_writes_its_pieces_and_other_methods_remove_them() {
     bini_ok(with(sample_args(&out), &["-q"]));
     assert!(!out.join("pieces.png").exists(), "stale pieces.png left");
 }
+
+/// A depth prior given as a few pixels in a CSV file (`col,row,depth`): the
+/// pixels with a positive depth are used and met (`prior.agreement`), one
+/// that is not (0: a perspective depth must be positive) draws a warning; a
+/// pixel outside the image is refused before any output is written.
+#[test]
+fn a_prior_of_a_few_pixels_in_a_csv_file_is_used_and_checked() {
+    let scratch = Scratch::new("outputs-prior-csv");
+    let gt = read_depth(&sample("depth_gt.npy"));
+    let mask = relief_io::read_mask(&sample("mask.png"), Some(gt.size())).unwrap();
+    let (w, h) = gt.size();
+    let inside: Vec<(usize, usize)> = [(w / 2, h / 2), (w / 2 + 7, h / 2 - 5)]
+        .into_iter()
+        .filter(|&(c, r)| mask.at(c, r) && gt.at(c, r).is_finite())
+        .collect();
+    assert_eq!(inside.len(), 2, "the sample's centre is inside its mask");
+    let unused = (w / 2 - 9, h / 2 + 3);
+    let mut text = String::from("col,row,depth\n");
+    for &(c, r) in &inside {
+        text += &format!("{c},{r},{}\n", gt.at(c, r));
+    }
+    text += &format!("{} {} 0 # not a depth\n", unused.0, unused.1);
+    let csv = scratch.join("anchors.csv");
+    std::fs::write(&csv, text).unwrap();
+    let out = scratch.join("out");
+    let report = stdout_json(&bini_ok(with(
+        sample_args(&out),
+        &[
+            "--method",
+            "cc",
+            "--depth-prior",
+            csv.to_str().unwrap(),
+            "--json",
+            "-q",
+        ],
+    )));
+    assert_eq!(report["prior"]["pixels"], 2, "{:#}", report["prior"]);
+    let agreement = &report["prior"]["agreement"];
+    assert_eq!(agreement["pixels"], 2, "{agreement:#}");
+    assert_eq!(agreement["over_tolerance"], 0, "{agreement:#}");
+    let warnings: Vec<&str> = report["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|w| w.as_str())
+        .collect();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.starts_with("1 of 3 depth-prior pixels are not used")),
+        "{warnings:?}"
+    );
+    // The prior places the surface: its depth at the prior pixels is the GT's.
+    let depth = read_depth(&out.join("depth.npy"));
+    for &(c, r) in &inside {
+        let rel = depth.at(c, r) / gt.at(c, r) - 1.0;
+        assert!(rel.abs() < 1e-3, "({c}, {r}): {rel:.2e}");
+    }
+
+    let bad = scratch.join("outside_image.csv");
+    std::fs::write(&bad, format!("{w} 0 1.0\n")).unwrap();
+    let out_bad = scratch.join("out_bad");
+    let run = common::bini(with(
+        sample_args(&out_bad),
+        &[
+            "--method",
+            "cc",
+            "--depth-prior",
+            bad.to_str().unwrap(),
+            "-q",
+        ],
+    ));
+    assert!(!run.status.success(), "{}", describe(&run));
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains("outside_image.csv line 1: column") && err.contains("outside the image"),
+        "{err}"
+    );
+    assert!(!out_bad.exists(), "an output folder was created");
+}

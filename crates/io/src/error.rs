@@ -86,6 +86,15 @@ pub enum IoError {
         /// The file.
         path: PathBuf,
     },
+    /// A depth-points text file (`col row depth` per line) has a line that
+    /// cannot be used.
+    #[error("{problem}: {}", .path.display())]
+    DepthPoints {
+        /// The problem, starting with the file's name and line.
+        problem: String,
+        /// The file.
+        path: PathBuf,
+    },
     /// An intrinsics text file does not hold a usable 3 x 3 camera matrix.
     #[error("{problem}: {}", .path.display())]
     Intrinsics {
@@ -173,6 +182,7 @@ impl IoError {
             | IoError::Npy { path, .. }
             | IoError::Ply { path, .. }
             | IoError::Gltf { path, .. }
+            | IoError::DepthPoints { path, .. }
             | IoError::Intrinsics { path, .. }
             | IoError::MaskSize { path, .. }
             | IoError::Mat { path, .. }

@@ -49,6 +49,7 @@
 
 mod atomic;
 mod depth;
+mod depth_points;
 mod diligent;
 mod dtu;
 mod dtu_eval;
@@ -74,6 +75,7 @@ mod staging;
 
 pub use atomic::{write_atomic, write_bytes, write_text};
 pub use depth::read_depth;
+pub use depth_points::read_depth_points;
 pub use diligent::{
     diligent_intrinsics, find_diligent_objects, read_diligent_object, write_diligent_object,
     DiligentObject, DILIGENT_CX, DILIGENT_CY, DILIGENT_FX, DILIGENT_FY,
