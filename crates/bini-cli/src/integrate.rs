@@ -59,13 +59,16 @@ fn is_points_file(path: &Path) -> bool {
 /// [`IntegrateArgs::warnings`]).
 const SPARSE_PRIOR_FRACTION: f64 = 0.01;
 
-/// (finite positive prior pixels inside the mask, mask pixels).
-pub fn prior_coverage(prior: &DepthMap, mask: &Mask) -> (usize, usize) {
+/// (finite prior pixels inside the mask, mask pixels); in perspective only
+/// positive depths count (the integrators take their logarithm and skip the
+/// others).
+pub fn prior_coverage(prior: &DepthMap, mask: &Mask, projection: &Projection) -> (usize, usize) {
+    let perspective = matches!(projection, Projection::Perspective(_));
     let pixels = prior
         .as_slice()
         .iter()
         .zip(mask.as_slice())
-        .filter(|(d, &m)| m && d.is_finite() && **d > 0.0)
+        .filter(|(d, &m)| m && d.is_finite() && (!perspective || **d > 0.0))
         .count();
     (pixels, mask.count())
 }
@@ -474,7 +477,7 @@ impl IntegrateArgs {
             }
         }
         if let (Some(prior), MethodArg::Bini) = (&inputs.prior, self.method) {
-            let (pixels, mask) = prior_coverage(prior, &inputs.mask);
+            let (pixels, mask) = prior_coverage(prior, &inputs.mask, &inputs.projection);
             if pixels > 0 && (pixels as f64) < SPARSE_PRIOR_FRACTION * mask as f64 {
                 out.push(format!(
                     "the depth prior covers {pixels} of {mask} mask pixels: in BiNI's energy \

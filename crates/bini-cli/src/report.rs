@@ -54,7 +54,8 @@ pub fn build(
         "mesh": { "vertices": mesh.vertex_count(), "triangles": mesh.triangle_count() },
     });
     if let (Some(prior), Some(depth)) = (&params.prior, &inputs.prior) {
-        let (pixels, mask) = crate::integrate::prior_coverage(depth, &inputs.mask);
+        let (pixels, mask) =
+            crate::integrate::prior_coverage(depth, &inputs.mask, &inputs.projection);
         report["prior"] = json!({
             "pixels": pixels,
             "fraction_of_mask": pixels as f64 / mask.max(1) as f64,

@@ -590,3 +590,42 @@ fn a_prior_of_a_few_pixels_in_a_csv_file_is_used_and_checked() {
     );
     assert!(!out_bad.exists(), "an output folder was created");
 }
+
+/// Orthographic depth has no sign: a prior pixel at a negative depth counts
+/// and is used (in perspective it would be skipped and reported unused).
+#[test]
+fn an_orthographic_prior_may_be_negative() {
+    let scratch = Scratch::new("outputs-prior-ortho");
+    let data = ortho_sample(&scratch);
+    let gt = read_depth(&data.join("depth_gt.npy"));
+    let (c, r) = (gt.width() / 2, gt.height() / 2);
+    let csv = scratch.join("anchors.csv");
+    std::fs::write(&csv, format!("{c} {r} {}\n", gt.at(c, r) - 1000.0)).unwrap();
+    let out = scratch.join("out");
+    let report = stdout_json(&bini_ok([
+        "integrate".as_ref(),
+        data.join("normal_map.png").as_os_str(),
+        "--mask".as_ref(),
+        data.join("mask.png").as_os_str(),
+        "--depth-prior".as_ref(),
+        csv.as_os_str(),
+        "--json".as_ref(),
+        "-q".as_ref(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ]));
+    assert!(gt.at(c, r) - 1000.0 < 0.0, "the prior is negative");
+    assert_eq!(report["prior"]["pixels"], 1, "{:#}", report["prior"]);
+    assert_eq!(
+        report["prior"]["agreement"]["pixels"], 1,
+        "{:#}",
+        report["prior"]
+    );
+    let warnings = report["warnings"].as_array().unwrap();
+    assert!(
+        !warnings
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("are not used")),
+        "{warnings:?}"
+    );
+}
