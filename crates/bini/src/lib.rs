@@ -15,7 +15,8 @@
 //!
 //! Key items: [`integrate`], [`BiniParams`] (paper defaults), [`BiniOutput`]
 //! (depth, weights, [`BiniInfo`]), [`Solver`] (the reference inner solve, an
-//! exact iterative one, or a direct sparse Cholesky one).
+//! exact iterative one, or a direct sparse Cholesky one), and
+//! [`prior_agreement`] (how far a result ended from a depth prior).
 //!
 //! ```
 //! use relief_bini::{integrate, BiniParams};

@@ -1,6 +1,7 @@
 //! Reading and writing relief's files: normal maps (PNG, OpenEXR, NumPy),
-//! masks, intrinsics, depth maps, preview images and meshes (PLY, OBJ, glTF:
-//! [`read_mesh`] picks the reader by extension).
+//! masks, intrinsics, depth maps ([`read_depth`]; a few prior pixels as
+//! `col row depth` text lines: [`read_depth_points`]), preview images and
+//! meshes (PLY, OBJ, glTF: [`read_mesh`] picks the reader by extension).
 //!
 //! This crate is pure file I/O; all computation lives elsewhere. Normals are
 //! converted on reading to relief's camera frame (OpenCV: x right, y down,
