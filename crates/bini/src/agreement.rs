@@ -11,7 +11,8 @@
 //! extrapolate a straight line back to the pixel; of these up to 16
 //! predictions the one closest to the prior is the surface. On a plane every
 //! prediction is the pixel's depth, also where the domain ends; on a sphere of
-//! radius R they are off by about `(3 px)^2 / R`. Next to a depth jump (or a
+//! radius R each is off by `k p^2 / R`, `p` the pixel's footprint, `k` from 1
+//! (an axis, steps 1-2) to 6 (a diagonal, steps 2-3). Next to a depth jump (or a
 //! prior pixel on the last row of a part, or in a corner) some direction still
 //! runs along the pixel's own side, so a jump alone does not read as
 //! disagreement: the offset is a lower bound. A spike pinned at one pixel reads
