@@ -222,6 +222,24 @@ mod tests {
     }
 
     #[test]
+    fn on_a_curved_surface_the_closest_line_is_off_by_the_axis_curvature_term() {
+        // z = 1000 + (dx^2 + dy^2) / (2 R) around (20, 15), R = 50 px: every
+        // line prediction falls short; the closest, an axis at steps 1-2,
+        // by 1 / R.
+        let r = 50.0;
+        let depth = Grid::from_fn(40, 30, |c, row| {
+            let (x, y) = (c as f64 - 20.0, row as f64 - 15.0);
+            1000.0 + (x * x + y * y) / (2.0 * r)
+        });
+        let mask = Mask::filled(40, 30, true);
+        let mut prior = Grid::filled(40, 30, f64::NAN);
+        prior.set(20, 15, 1000.0);
+        let a = prior_agreement(&depth, &mask, &prior, &camera()).unwrap();
+        let want = (1000.0 - 1.0 / r) / 1000.0 - 1.0;
+        assert!((a.offsets[0].1 - want).abs() < 1e-12, "{:?}", a.offsets);
+    }
+
+    #[test]
     fn a_pinned_spike_does_not_count_as_agreement() {
         // The result pulled the prior pixel onto a prior 2 % nearer, its 8
         // neighbours half and the next ring a quarter of the way; the surface
