@@ -61,10 +61,11 @@ def main():
             if not unknown or k == a.rounds:
                 break
             picks = [u["sample"] for u in unknown]
-            if k == 0:
+            if k == 0 and pieces["known"]:
                 picks.append(pieces["known"][0]["sample"])
             for c, row in picks:
-                anchors[(c, row)] = float(gt[row, c])
+                if np.isfinite(gt[row, c]) and gt[row, c] > 0:
+                    anchors[(c, row)] = float(gt[row, c])
 
 
 if __name__ == "__main__":

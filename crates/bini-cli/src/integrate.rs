@@ -418,9 +418,14 @@ impl IntegrateArgs {
         let render_seconds = render_seconds?;
         let (metrics, metrics_seconds) = scored;
         let write_seconds = written? + mesh_written?;
-        let agreement = inputs.prior.as_ref().and_then(|prior| {
-            relief_bini::prior_agreement(&out.depth, &out.domain, prior, &inputs.projection)
-        });
+        // The spectral methods do not take a prior (a warning says so).
+        let agreement = inputs
+            .prior
+            .as_ref()
+            .filter(|_| !self.ignores_prior())
+            .and_then(|prior| {
+                relief_bini::prior_agreement(&out.depth, &out.domain, prior, &inputs.projection)
+            });
         let mut report = report::build(self, &inputs, &out, &mesh, &params);
         if let (Some(a), Some(_)) = (&agreement, report.get("prior")) {
             report["prior"]["agreement"] = report::agreement_json(a, self.tolerance());
@@ -488,11 +493,27 @@ impl IntegrateArgs {
                 ));
             }
         }
-        if let Some(prior) = &inputs.prior {
-            let given = prior.as_slice().iter().filter(|d| d.is_finite()).count();
+        if let (Some(_), true) = (&inputs.prior, self.ignores_prior()) {
+            out.push(format!(
+                "--method {} does not take a depth prior: --depth-prior is ignored",
+                self.method_name()
+            ));
+        } else if let Some(prior) = &inputs.prior {
+            // A map's values outside the mask are no request (a sensor's
+            // depth map covers the whole image); a file of pixels names each.
+            let from_points = self.depth_prior.as_deref().is_some_and(is_points_file);
+            let given = prior
+                .as_slice()
+                .iter()
+                .zip(inputs.mask.as_slice())
+                .filter(|(d, &m)| d.is_finite() && (m || from_points))
+                .count();
             let used = agreement.map_or(0, |a| a.pixels);
             if given == 0 {
-                out.push("the depth prior holds no finite value: it has no effect".to_string());
+                out.push(
+                    "the depth prior holds no finite value inside the mask: it has no effect"
+                        .to_string(),
+                );
             } else if used < given {
                 out.push(format!(
                     "{} of {given} depth-prior pixels are not used: they lie outside the \
@@ -537,6 +558,22 @@ impl IntegrateArgs {
             }
         }
         out
+    }
+
+    /// Frankot-Chellappa and the DCT solve take no depth prior.
+    fn ignores_prior(&self) -> bool {
+        matches!(self.method, MethodArg::Fc | MethodArg::Dct)
+    }
+
+    /// `--method fc` or `dct`'s name.
+    fn method_name(&self) -> &'static str {
+        match self.method {
+            MethodArg::Bini => "bini",
+            MethodArg::Cc => "cc",
+            MethodArg::Poisson => "poisson",
+            MethodArg::Fc => "fc",
+            MethodArg::Dct => "dct",
+        }
     }
 
     /// `--prior-tolerance-percent` as a fraction.

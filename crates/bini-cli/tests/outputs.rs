@@ -629,3 +629,76 @@ fn an_orthographic_prior_may_be_negative() {
         "{warnings:?}"
     );
 }
+
+/// A dense prior map (finite outside the mask too, as a sensor's depth map
+/// is) counts only inside the mask: no "not used" warning; and the spectral
+/// methods, which take no prior, say that they ignore it.
+#[test]
+fn a_dense_prior_map_counts_inside_the_mask_and_fc_says_it_ignores_priors() {
+    let scratch = Scratch::new("outputs-prior-dense");
+    let gt = read_depth(&sample("depth_gt.npy"));
+    let (w, h) = gt.size();
+    let half = scratch.join("left_half.png");
+    image::GrayImage::from_fn(w as u32, h as u32, |c, _| {
+        image::Luma([if (c as usize) < w / 2 { 255 } else { 0 }])
+    })
+    .save(&half)
+    .unwrap();
+    let out = scratch.join("out");
+    let report = stdout_json(&bini_ok([
+        "integrate".as_ref(),
+        sample("normal_map.png").as_os_str(),
+        "--mask".as_ref(),
+        half.as_os_str(),
+        "-K".as_ref(),
+        sample("K.txt").as_os_str(),
+        "--method".as_ref(),
+        "cc".as_ref(),
+        "--depth-prior".as_ref(),
+        sample("depth_gt.npy").as_os_str(),
+        "--json".as_ref(),
+        "-q".as_ref(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ]));
+    let inside = (w / 2) * h;
+    assert_eq!(report["prior"]["pixels"], inside, "{:#}", report["prior"]);
+    let warnings = report["warnings"].as_array().unwrap();
+    assert!(
+        !warnings
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("are not used")),
+        "{warnings:?}"
+    );
+
+    let data = ortho_sample(&scratch);
+    let out_fc = scratch.join("out_fc");
+    let report = stdout_json(&bini_ok([
+        "integrate".as_ref(),
+        data.join("normal_map.png").as_os_str(),
+        "--method".as_ref(),
+        "fc".as_ref(),
+        "--depth-prior".as_ref(),
+        data.join("depth_gt.npy").as_os_str(),
+        "--json".as_ref(),
+        "-q".as_ref(),
+        "-o".as_ref(),
+        out_fc.as_os_str(),
+    ]));
+    assert!(
+        report["prior"].get("agreement").is_none(),
+        "{:#}",
+        report["prior"]
+    );
+    let warnings: Vec<&str> = report["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|w| w.as_str())
+        .collect();
+    assert_eq!(
+        warnings,
+        ["--method fc does not take a depth prior: --depth-prior is ignored"],
+        "{warnings:?}"
+    );
+}

@@ -16,8 +16,10 @@
 //! prior pixel on the last row of a part, or in a corner) some direction still
 //! runs along the pixel's own side, so a jump alone does not read as
 //! disagreement: the offset is a lower bound. A spike pinned at one pixel reads
-//! at what its flanks extrapolate to (half its height, for flanks pulled half
-//! and a quarter of the way). Without any prediction, the pixel's own depth.
+//! at what its flanks extrapolate to: for flanks pulled half and a quarter of
+//! the way, a quarter of its height short of the prior. Without any
+//! prediction, the pixel's own depth; a pixel with no finite surface at all is
+//! left out.
 //!
 //! ```
 //! use relief_bini::prior_agreement;
@@ -90,7 +92,9 @@ pub fn prior_agreement(
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), z| {
                     (lo.min(z), hi.max(z))
                 });
-            if hi > lo {
+            // A flat result (range below 1e-9 of its depths): absolute units.
+            let scale = 1.0 + lo.abs().max(hi.abs());
+            if hi - lo > 1e-9 * scale {
                 hi - lo
             } else {
                 1.0
@@ -137,6 +141,9 @@ pub fn prior_agreement(
                 .copied()
                 .min_by(|a, b| (a - p).abs().total_cmp(&(b - p).abs()))
                 .expect("one prediction or the pixel");
+            if !surface.is_finite() {
+                continue;
+            }
             let offset = match projection {
                 Projection::Perspective(_) => surface / p - 1.0,
                 Projection::Orthographic { .. } => (surface - p) / extent,
@@ -206,7 +213,7 @@ mod tests {
 
     #[test]
     fn a_slanted_plane_agrees_with_a_prior_taken_from_it_to_rounding() {
-        // z = 900 + 3 col + 2 row: the ring's median is the centre's depth.
+        // z = 900 + 3 col + 2 row: every line prediction is the centre's depth.
         let depth = Grid::from_fn(40, 30, |c, r| 900.0 + 3.0 * c as f64 + 2.0 * r as f64);
         let mask = Mask::filled(40, 30, true);
         let mut prior = Grid::filled(40, 30, f64::NAN);
@@ -300,6 +307,21 @@ mod tests {
         prior.set(6, 6, 500.0); // alone: its own depth is its surface
         let a = prior_agreement(&depth, &mask, &prior, &camera()).unwrap();
         assert_eq!((a.pixels, a.max_relative), (1, 0.0));
+    }
+
+    #[test]
+    fn a_prior_pixel_without_a_finite_surface_around_it_is_left_out() {
+        // A domain pixel whose result is NaN, alone (no finite neighbour).
+        let mut depth = Grid::filled(9, 9, f64::NAN);
+        depth.set(0, 0, 800.0);
+        let mask = Mask::filled(9, 9, true);
+        let mut prior = Grid::filled(9, 9, f64::NAN);
+        prior.set(6, 6, 800.0);
+        assert_eq!(prior_agreement(&depth, &mask, &prior, &camera()), None);
+        prior.set(0, 0, 808.0);
+        let a = prior_agreement(&depth, &mask, &prior, &camera()).unwrap();
+        assert_eq!((a.pixels, a.worst), (1, (0, 0)));
+        assert!((a.max_relative - 0.01 / 1.01).abs() < 1e-12);
     }
 
     #[test]

@@ -52,6 +52,8 @@ pub fn read_depth_points(path: &Path, width: usize, height: usize) -> Result<Dep
 /// The depth map of `text` (see [`read_depth_points`]), or the 1-based line
 /// and problem.
 fn parse(text: &str, width: usize, height: usize) -> Result<DepthMap, (usize, String)> {
+    // A byte-order mark (spreadsheets write one) is not part of the header.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut depth = Grid::filled(width, height, f64::NAN);
     let mut first = true;
     for (k, line) in text.lines().enumerate() {
@@ -134,6 +136,12 @@ mod tests {
         .unwrap();
         assert_eq!((d.at(5, 2), d.at(0, 0)), (700.25, 1000.0));
         assert_eq!(d.as_slice().iter().filter(|z| z.is_finite()).count(), 2);
+    }
+
+    #[test]
+    fn a_byte_order_mark_before_the_header_is_skipped() {
+        let d = parse("\u{feff}col,row,depth\r\n1,2,3.5\r\n", 4, 4).unwrap();
+        assert_eq!(d.at(1, 2), 3.5);
     }
 
     #[test]
